@@ -1,0 +1,9 @@
+# pushgrasp-bench: which sub-benchmark to run and where the JSON goes.
+suite: all        # kinematics | sim | perception | learning | real | all
+quick: false      # true: fewer repetitions, for a smoke run
+output: bench.json
+hydra:
+  run:
+    dir: outputs/bench/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: true
