@@ -41,11 +41,15 @@ def seconds_per_call(fn: Callable[[], object], repeat: int = 20, warmup: int = 2
     return statistics.median(times)
 
 
-def at_most(suite: str, name: str, value: float, unit: str, limit: float, note: str = "") -> Measurement:
+def at_most(
+    suite: str, name: str, value: float, unit: str, limit: float, note: str = ""
+) -> Measurement:
     """A measurement whose target is ``value <= limit``."""
     return Measurement(suite, name, value, unit, f"<= {limit:g} {unit}", value <= limit, note)
 
 
-def at_least(suite: str, name: str, value: float, unit: str, limit: float, note: str = "") -> Measurement:
+def at_least(
+    suite: str, name: str, value: float, unit: str, limit: float, note: str = ""
+) -> Measurement:
     """A measurement whose target is ``value >= limit``."""
     return Measurement(suite, name, value, unit, f">= {limit:g} {unit}", value >= limit, note)

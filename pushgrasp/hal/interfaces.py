@@ -1,4 +1,4 @@
-"""The hardware contract: what the simulation (``hal.sim``) and the real cell (``hal.real``) both implement.
+"""The hardware contract, implemented by the simulation (``hal.sim``) and the real cell (``hal.real``).
 
 Everything above ``hal/`` (``control``, ``perception``, ``workcell``, ``learning``) speaks only to
 these classes, so a real robot is a config change, never a code change.
@@ -56,7 +56,7 @@ class NotConnected(HardwareError):
 
 @dataclass(frozen=True)
 class CameraIntrinsics:
-    """Pinhole intrinsics of an undistorted image (pixels); ``K = [[fx,0,cx],[0,fy,cy],[0,0,1]]``."""
+    """Pinhole intrinsics of an undistorted image, pixels: ``K = [[fx,0,cx],[0,fy,cy],[0,0,1]]``."""
 
     width: int
     height: int
@@ -103,7 +103,8 @@ class RGBDFrame:
             )
         if self.depth.shape != (h, w) or self.depth.dtype != np.float32:
             raise ValueError(
-                f"depth must be ({h}, {w}) float32 metres, got {self.depth.shape} {self.depth.dtype}"
+                f"depth must be ({h}, {w}) float32 metres, "
+                f"got {self.depth.shape} {self.depth.dtype}"
             )
         if np.shape(self.T_base_cam) != (4, 4):
             raise ValueError(f"T_base_cam must be 4x4, got shape {np.shape(self.T_base_cam)}")
