@@ -1,4 +1,4 @@
-"""The hardware contract, implemented by the simulation (``hal.sim``) and the real cell (``hal.real``).
+"""The hardware contract, implemented by the simulation (hal.sim) and the real cell (hal.real).
 
 Everything above ``hal/`` (``control``, ``perception``, ``workcell``, ``learning``) speaks only to
 these classes, so a real robot is a config change, never a code change.
