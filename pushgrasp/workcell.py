@@ -1,0 +1,293 @@
+"""The one seam between learning and hardware: ``observe()`` heightmaps, ``execute(action)``.
+
+The learner thinks in heightmap pixels and rotation indices; the workcell turns an
+:class:`Action` into a base-frame target and calls the motion primitives of ``control``:
+
+* ``x, y`` = centre of the pixel (``Workspace.pixel_to_xy``); ``theta = rotation * 2 pi / 36``,
+  the gripper's closing direction for a grasp and the push direction for a push. Direction
+  ``(cos theta, sin theta)`` in the base frame is ``(d col, d row)`` on the heightmap, since
+  columns follow x and rows follow y.
+* grasp ``z`` = table + the surface height at the pixel; the primitive descends its grasp depth
+  (paper: 3 cm) below it.
+* push ``z`` = table + the highest point in a window of the fingers' footprint around the pixel
+  (VPG: finger width 2 cm, so 11 x 11 pixels) + ``push_height_margin``: the closed fingers touch
+  down beside, never onto, an object.
+
+The workcell is built from ``hal`` devices only, so the same class drives the simulation and the
+real UR5 (``robot=real`` is a config change). For the simulation it also holds the scene, which
+gives the true object count, detects objects pushed out of the workspace and simulator faults,
+removes lifted objects, and re-drops training blocks or reloads a test case on ``reset()``.
+
+Where the contract was silent: a target that control refuses (unreachable, out of the workspace)
+gives ``executed=False`` with nothing moved; a simulator fault or a hardware error during a
+simulated action is recovered by a scene reset and reported in ``Outcome.fault`` (and
+``needs_reset()`` answers ``"fault"`` until ``reset()``); on the real robot a hardware error is
+raised, because only the operator can clear a protective stop. On the real robot the workspace
+counts as empty when fewer than ``empty_pixels`` (300) heightmap pixels are above
+``empty_height`` (2 cm), as in VPG; in the simulation the scene's object count decides.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pushgrasp.hal.interfaces import Arm, Camera, Gripper, HardwareError, OutOfWorkspace
+from pushgrasp.workspace import Workspace
+
+if TYPE_CHECKING:  # imported for types only; the real modules load lazily (see _default_*)
+    from pushgrasp.perception.heightmap import Heightmaps
+
+N_ROTATIONS = 36
+PRIMITIVES = ("push", "grasp")
+
+RESET_EMPTY = "empty workspace"
+RESET_OUT = "object out of workspace"
+RESET_FAULT = "fault"
+
+
+@dataclass
+class Action:
+    """What the agent chose: a primitive at a heightmap pixel and one of 36 rotations."""
+
+    primitive: str  # "push" | "grasp"
+    rotation: int  # 0..35, angle = rotation * 2*pi/36
+    row: int
+    col: int  # heightmap pixel
+    q_value: float
+
+    @property
+    def theta(self) -> float:
+        return self.rotation * 2.0 * math.pi / N_ROTATIONS
+
+
+@dataclass
+class Outcome:
+    """What happened when an action was executed."""
+
+    action: Action
+    position: tuple[float, float, float]  # base-frame target (x, y, z)
+    theta: float
+    executed: bool  # False if the target was refused (unreachable, out of workspace)
+    grasp_success: bool
+    seconds: float  # wall time spent executing (sim or robot)
+    fault: str | None  # a recovered simulator fault or hardware problem, else None
+
+
+@dataclass
+class WorkcellConfig:
+    """How pixels become targets and when the cell needs a reset (``workcell:`` in the configs)."""
+
+    push_finger_width: float = 0.02  # m; footprint window for the push height (VPG)
+    push_height_margin: float = 0.0  # m added to the highest point under the footprint
+    empty_height: float = 0.02  # m; a pixel above this holds an object (real robot)
+    empty_pixels: int = 300  # fewer such pixels: the workspace is empty (real robot)
+    n_objects: int = 10  # training blocks dropped by reset() (the paper: 10)
+
+    def __post_init__(self) -> None:
+        if self.push_finger_width < 0:
+            raise ValueError(f"workcell.push_finger_width must be >= 0 m, got "
+                             f"{self.push_finger_width}")
+        if self.n_objects < 1:
+            raise ValueError(f"workcell.n_objects must be >= 1, got {self.n_objects}")
+        if self.empty_pixels < 0:
+            raise ValueError(f"workcell.empty_pixels must be >= 0, got {self.empty_pixels}")
+
+
+def _default_heightmaps(frame, workspace):
+    from pushgrasp.perception.heightmap import heightmaps
+
+    return heightmaps(frame, workspace)
+
+
+def _default_push(*args, **kwargs):
+    from pushgrasp.control.primitives import push
+
+    return push(*args, **kwargs)
+
+
+def _default_grasp(*args, **kwargs):
+    from pushgrasp.control.primitives import grasp
+
+    return grasp(*args, **kwargs)
+
+
+def _refusal_types() -> tuple[type[BaseException], ...]:
+    """Errors meaning 'target refused, nothing moved'."""
+    types: list[type[BaseException]] = [OutOfWorkspace]
+    try:
+        from pushgrasp.kinematics.ik import UnreachableError
+
+        types.append(UnreachableError)
+    except ImportError:  # kinematics not installed in a stripped-down test environment
+        pass
+    return tuple(types)
+
+
+class Workcell:
+    """Observe heightmaps and execute push/grasp actions on a robot, simulated or real.
+
+    ``scene`` is the simulation's scene manager (``hal.sim``), or None on the real robot.
+    ``testcase`` (a list of ``hal.sim.objects.ObjectSpec``) makes ``reset()`` reload a test case
+    instead of dropping ``cfg.n_objects`` random training blocks.
+    """
+
+    def __init__(self, arm: Arm, gripper: Gripper, camera: Camera, workspace: Workspace,
+                 primitive_cfg: Any, cfg: WorkcellConfig | None = None, scene: Any = None,
+                 testcase: Sequence[Any] | None = None, seed: int = 0,
+                 heightmap_fn: Callable | None = None, push_fn: Callable | None = None,
+                 grasp_fn: Callable | None = None) -> None:
+        self.arm, self.gripper, self.camera = arm, gripper, camera
+        self.workspace = workspace
+        self.primitive_cfg = primitive_cfg
+        self.cfg = cfg or WorkcellConfig()
+        self.scene = scene
+        self.testcase = list(testcase) if testcase is not None else None
+        self.rng = np.random.default_rng(seed)
+        self._heightmap_fn = heightmap_fn or _default_heightmaps
+        self._push_fn = push_fn or _default_push
+        self._grasp_fn = grasp_fn or _default_grasp
+        self._refused = _refusal_types()
+        self._last: Heightmaps | None = None
+        self._expected: int | None = None  # objects that should be in the workspace (sim)
+        self._fault: str | None = None
+
+    # -- construction ------------------------------------------------------------------------
+
+    @classmethod
+    def from_world(cls, world: Any, primitive_cfg: Any, cfg: WorkcellConfig | None = None,
+                   **kwargs: Any) -> Workcell:
+        """A workcell over a ``hal.sim.SimWorld`` (or any object with ``.arm .gripper .camera
+        .workspace`` and optionally ``.scene``)."""
+        return cls(world.arm, world.gripper, world.camera, world.workspace, primitive_cfg, cfg,
+                   scene=getattr(world, "scene", None), **kwargs)
+
+    def connect(self) -> None:
+        for dev in (self.arm, self.gripper, self.camera):
+            dev.connect()
+
+    def disconnect(self) -> None:
+        for dev in (self.camera, self.gripper, self.arm):
+            dev.disconnect()
+
+    def __enter__(self) -> Workcell:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.disconnect()
+
+    # -- the contract ------------------------------------------------------------------------
+
+    def observe(self) -> Heightmaps:
+        """Capture one RGB-D frame and project it into colour and height heightmaps."""
+        self._last = self._heightmap_fn(self.camera.read(), self.workspace)
+        return self._last
+
+    def target(self, action: Action, heightmaps: Heightmaps) -> tuple[float, float, float, float]:
+        """Base-frame ``(x, y, z, theta)`` for ``action`` on ``heightmaps`` (see module doc)."""
+        self._check(action, heightmaps)
+        x, y = self.workspace.pixel_to_xy(action.row, action.col)
+        height = np.asarray(heightmaps.height)
+        if action.primitive == "grasp":
+            h = float(height[action.row, action.col])
+        else:
+            k = int(round(0.5 * self.cfg.push_finger_width / self.workspace.resolution))
+            window = height[max(action.row - k, 0): action.row + k + 1,
+                            max(action.col - k, 0): action.col + k + 1]
+            h = float(np.max(window)) + self.cfg.push_height_margin
+        z = self.workspace.z_table + max(h, 0.0)
+        return x, y, z, action.theta
+
+    def execute(self, action: Action, heightmaps: Heightmaps) -> Outcome:
+        """Run the action's primitive at its target and report what happened."""
+        x, y, z, theta = self.target(action, heightmaps)
+        t0 = time.perf_counter()
+        executed, success, fault = True, False, None
+        try:
+            if action.primitive == "grasp":
+                success = bool(self._grasp_fn(self.arm, self.gripper, x, y, z, theta,
+                                              self.workspace, self.primitive_cfg))
+            else:
+                self._push_fn(self.arm, self.gripper, x, y, z, theta, self.workspace,
+                              self.primitive_cfg)
+        except self._refused:
+            executed = False
+        except HardwareError as exc:
+            if self.scene is None:  # real robot: the operator must act (protective stop, ...)
+                raise
+            fault = f"{type(exc).__name__}: {exc}"
+        if self.scene is not None:
+            fault = self._after_sim_action(action, success, fault)
+        self._fault = fault or self._fault
+        return Outcome(action, (x, y, z), theta, executed, success and fault is None,
+                       time.perf_counter() - t0, fault)
+
+    def objects_left(self) -> int | None:
+        """Objects in the workspace (simulation); None on the real robot."""
+        if self.scene is None:
+            return None
+        return int(self.scene.count_in_workspace())
+
+    def needs_reset(self) -> str | None:
+        """Why the cell must be reset: ``"fault"``, ``"object out of workspace"``,
+        ``"empty workspace"``; None if it can go on."""
+        if self._fault is not None:
+            return RESET_FAULT
+        if self.scene is not None:
+            left = self.objects_left()
+            if self._expected is not None and left < self._expected:
+                return RESET_OUT
+            return RESET_EMPTY if left == 0 else None
+        if self._last is None:
+            return None
+        occupied = int(np.count_nonzero(np.asarray(self._last.height) > self.cfg.empty_height))
+        return RESET_EMPTY if occupied < self.cfg.empty_pixels else None
+
+    def reset(self, n_objects: int | None = None) -> None:
+        """Simulation: reload the test case, or drop ``n_objects`` (default ``cfg.n_objects``)
+        random training blocks. Real robot: open the gripper; the operator re-spreads objects."""
+        self._fault = None
+        self._last = None
+        if self.scene is None:
+            self.gripper.open()
+            return
+        if self.testcase is not None:
+            self.scene.place(self.testcase)
+        else:
+            self.scene.reset(int(n_objects or self.cfg.n_objects), rng=self.rng)
+        self._expected = int(self.scene.count_in_workspace())
+
+    # -- internals ---------------------------------------------------------------------------
+
+    def _check(self, action: Action, heightmaps: Heightmaps) -> None:
+        if action.primitive not in PRIMITIVES:
+            raise ValueError(f"action.primitive must be 'push' or 'grasp', got "
+                             f"{action.primitive!r}")
+        if not 0 <= int(action.rotation) < N_ROTATIONS:
+            raise ValueError(f"action.rotation must be in 0..{N_ROTATIONS - 1}, got "
+                             f"{action.rotation}")
+        rows, cols = np.asarray(heightmaps.height).shape
+        if not (0 <= action.row < rows and 0 <= action.col < cols):
+            raise ValueError(f"action pixel (row={action.row}, col={action.col}) lies outside "
+                             f"the {rows} x {cols} heightmap")
+
+    def _after_sim_action(self, action: Action, success: bool, fault: str | None) -> str | None:
+        """Remove lifted objects, then detect and recover simulator faults."""
+        scene_fault = self.scene.check_fault()
+        if scene_fault is not None or fault is not None:
+            self.scene.recover()
+            self._expected = None  # the recovered scene is not the one we counted
+            return fault if fault is not None else f"simulator fault: {scene_fault}"
+        if action.primitive == "grasp":
+            removed = int(self.scene.remove_lifted())
+            if self._expected is not None:
+                self._expected -= removed
+            if removed or success:
+                self.gripper.open()
+        return None

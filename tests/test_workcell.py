@@ -1,0 +1,220 @@
+"""The workcell turns pixels into base-frame targets, calls the primitives and tracks resets.
+
+Unit tests run over recording fakes of the devices, primitives and scene (the oracle is the
+workspace geometry, computed here by hand); ``test_workcell_in_simulation`` drives the real
+MuJoCo world and primitives.
+"""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from pushgrasp.hal.interfaces import HardwareTimeout, OutOfWorkspace, ProtectiveStop
+from pushgrasp.workcell import (
+    RESET_EMPTY,
+    RESET_FAULT,
+    RESET_OUT,
+    Action,
+    Workcell,
+    WorkcellConfig,
+)
+from pushgrasp.workspace import Workspace
+
+
+class FakeDevice:
+    def __init__(self):
+        self.calls = []
+
+    def connect(self):
+        self.calls.append("connect")
+
+    def disconnect(self):
+        self.calls.append("disconnect")
+
+    def open(self, width=None):
+        self.calls.append("open")
+
+    def read(self):
+        return "frame"
+
+
+class FakeScene:
+    def __init__(self, n=3):
+        self.n = n
+        self.fault = None
+        self.calls = []
+        self.lift = 0
+
+    def count_in_workspace(self):
+        return self.n
+
+    def remove_lifted(self):
+        removed, self.lift = self.lift, 0
+        self.n -= removed
+        return removed
+
+    def check_fault(self):
+        return self.fault
+
+    def recover(self):
+        self.calls.append("recover")
+        self.fault = None
+
+    def place(self, specs):
+        self.calls.append(("place", list(specs)))
+        self.n = len(specs)
+
+    def reset(self, n, rng=None):
+        assert isinstance(rng, np.random.Generator)
+        self.calls.append(("reset", n))
+        self.n = n
+
+
+def hm(height):
+    return SimpleNamespace(color=np.zeros(height.shape + (3,), np.uint8), height=height)
+
+
+def make_cell(scene=None, grasp_result=True, push_exc=None, grasp_exc=None, **cfg):
+    calls = []
+
+    def grasp(arm, gripper, x, y, z, theta, workspace, pcfg):
+        calls.append(("grasp", x, y, z, theta))
+        if grasp_exc:
+            raise grasp_exc
+        if scene is not None and grasp_result:
+            scene.lift = 1
+        return grasp_result
+
+    def push(arm, gripper, x, y, z, theta, workspace, pcfg):
+        calls.append(("push", x, y, z, theta))
+        if push_exc:
+            raise push_exc
+        return None
+
+    ws = Workspace()
+    cell = Workcell(FakeDevice(), FakeDevice(), FakeDevice(), ws, primitive_cfg="pcfg",
+                    cfg=WorkcellConfig(**cfg), scene=scene, seed=1,
+                    heightmap_fn=lambda frame, w: hm(np.zeros(w.shape, np.float32)),
+                    push_fn=push, grasp_fn=grasp)
+    return cell, calls
+
+
+def test_grasp_target_is_pixel_centre_surface_and_rotation():
+    cell, calls = make_cell()
+    height = np.zeros((224, 224), np.float32)
+    height[100, 50] = 0.037
+    out = cell.execute(Action("grasp", 9, 100, 50, 0.8), hm(height))
+    x, y = -0.724 + 50.5 * 0.002, -0.224 + 100.5 * 0.002
+    assert calls == [("grasp", pytest.approx(x), pytest.approx(y), pytest.approx(0.037),
+                      pytest.approx(math.pi / 2))]
+    assert out.executed and out.grasp_success and out.fault is None
+    assert out.position == pytest.approx((x, y, 0.037)) and out.theta == pytest.approx(math.pi / 2)
+    assert out.seconds >= 0
+
+
+def test_push_height_is_max_under_finger_footprint_plus_margin():
+    cell, calls = make_cell(push_height_margin=0.004)
+    height = np.zeros((224, 224), np.float32)
+    height[105, 55] = 0.05  # 5 px away: inside the 11 x 11 footprint of a 2 cm finger
+    height[106, 60] = 0.09  # 6 rows / 10 cols away: outside
+    out = cell.execute(Action("push", 18, 100, 50, 0.3), hm(height))
+    assert calls[0][3] == pytest.approx(0.054)
+    assert out.theta == pytest.approx(math.pi) and not out.grasp_success
+    # the window is clipped at the heightmap border
+    height[0, 0] = 0.02
+    cell.execute(Action("push", 0, 0, 3, 0.3), hm(height))
+    assert calls[1][3] == pytest.approx(0.024)
+
+
+def test_refused_target_is_not_executed():
+    cell, _ = make_cell(push_exc=OutOfWorkspace("end point outside"))
+    out = cell.execute(Action("push", 0, 10, 10, 0.0), hm(np.zeros((224, 224), np.float32)))
+    assert not out.executed and out.fault is None
+
+
+def test_bad_action_names_the_field():
+    cell, _ = make_cell()
+    h = hm(np.zeros((224, 224), np.float32))
+    with pytest.raises(ValueError, match="primitive"):
+        cell.execute(Action("place", 0, 1, 1, 0.0), h)
+    with pytest.raises(ValueError, match="rotation"):
+        cell.execute(Action("grasp", 36, 1, 1, 0.0), h)
+    with pytest.raises(ValueError, match="outside"):
+        cell.execute(Action("grasp", 0, 224, 1, 0.0), h)
+
+
+def test_sim_grasp_removes_object_and_reports_empty_workspace():
+    scene = FakeScene(n=1)
+    cell, _ = make_cell(scene=scene)
+    cell.reset()
+    assert scene.calls == [("reset", 10)] and cell.objects_left() == 10
+    scene.n = 1
+    cell._expected = 1
+    assert cell.needs_reset() is None
+    out = cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    assert out.grasp_success and cell.objects_left() == 0
+    assert cell.needs_reset() == RESET_EMPTY
+
+
+def test_sim_object_pushed_out_needs_reset():
+    scene = FakeScene()
+    cell, _ = make_cell(scene=scene)
+    cell.reset(3)
+    cell.execute(Action("push", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    assert cell.needs_reset() is None
+    scene.n = 2  # one object left the workspace without being grasped
+    assert cell.needs_reset() == RESET_OUT
+
+
+def test_sim_fault_is_recovered_and_reported():
+    scene = FakeScene()
+    cell, _ = make_cell(scene=scene)
+    cell.reset(3)
+    scene.fault = "NaN in qpos"
+    out = cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    assert "NaN" in out.fault and not out.grasp_success and "recover" in scene.calls
+    assert cell.needs_reset() == RESET_FAULT
+    cell.reset()
+    assert cell.needs_reset() is None
+    # a hardware error of a simulated device is a fault too
+    cell2, _ = make_cell(scene=FakeScene(), grasp_exc=HardwareTimeout("arm did not settle"))
+    out = cell2.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    assert "HardwareTimeout" in out.fault and cell2.needs_reset() == RESET_FAULT
+
+
+def test_real_robot_hardware_error_propagates_and_empty_from_heightmap():
+    cell, _ = make_cell(grasp_exc=ProtectiveStop("stopped"))
+    with pytest.raises(ProtectiveStop):
+        cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    assert cell.objects_left() is None
+    height = np.zeros((224, 224), np.float32)
+    cell._heightmap_fn = lambda frame, w: hm(height)
+    cell.observe()
+    assert cell.needs_reset() == RESET_EMPTY
+    height[:20, :20] = 0.03  # 400 pixels above 2 cm
+    cell.observe()
+    assert cell.needs_reset() is None
+    cell.reset()
+    assert "open" in cell.gripper.calls
+
+
+def test_testcase_reset_reloads_the_case():
+    scene = FakeScene()
+    cell, _ = make_cell(scene=scene)
+    cell.testcase = ["a", "b"]
+    cell.reset()
+    assert scene.calls[-1] == ("place", ["a", "b"]) and cell.objects_left() == 2
+
+
+def test_context_manager_connects_all_devices():
+    cell, _ = make_cell()
+    with cell:
+        pass
+    assert cell.arm.calls == ["connect", "disconnect"] and cell.camera.calls[0] == "connect"
+
+
+def test_config_validates():
+    with pytest.raises(ValueError, match="n_objects"):
+        WorkcellConfig(n_objects=0)
