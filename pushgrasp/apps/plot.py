@@ -1,0 +1,178 @@
+"""``pushgrasp-plot``: learning curves of one or more training runs (the paper's Figs 14-15).
+
+    pushgrasp-plot runs/train/2026-01-01_10-00-00                 # one run
+    pushgrasp-plot runs/multirun/2026-01-01_10-00-00 --out ablations.png   # every run under it
+    pushgrasp-plot a/log.jsonl b/log.csv --window 200 --labels full grasp_only
+
+Solid lines: grasp success over the last ``window`` grasp attempts, against the training
+iteration. Dotted lines, same colour: "push then grasp" success, the success of grasps that
+directly follow a successful push (over the last ``window // 4`` such grasps, as they are rarer).
+A path may be a training log (``.jsonl`` or ``.csv``, one row per iteration with at least
+``primitive``, ``grasp_success`` and ``change_detected``), a run directory holding one, or a
+folder of run directories (a hydra multirun); each run is labelled with its ablation (read from
+the run's ``config.yaml``) or else its folder name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+from collections.abc import Mapping, Sequence
+
+from pushgrasp.learning.metrics import moving_success_rate, push_then_grasp_flags
+
+LOG_NAMES = ("log.jsonl", "train_log.jsonl", "log.csv", "train_log.csv")
+
+
+class LogError(ValueError):
+    """A training log that cannot be read; the message names the file."""
+
+
+def _truth(v) -> bool:
+    if isinstance(v, str):
+        return v.strip().lower() in ("1", "true", "yes", "1.0")
+    return bool(v)
+
+
+def read_log(path: str) -> list[dict]:
+    """Rows of a training log (JSONL or CSV)."""
+    rows: list[dict] = []
+    try:
+        with open(path, newline="") as f:
+            if path.endswith(".csv"):
+                rows = [dict(r) for r in csv.DictReader(f)]
+            else:
+                lines = [(n, ln) for n, ln in enumerate(f.read().splitlines(), 1) if ln.strip()]
+                for k, (n, line) in enumerate(lines):
+                    try:
+                        rows.append(json.loads(line))
+                    except json.JSONDecodeError as exc:
+                        # a run killed mid-write leaves a torn last line: ignore only that one
+                        if k == len(lines) - 1:
+                            break
+                        raise LogError(f"{path}:{n}: not a JSON line ({exc})") from None
+    except OSError as exc:
+        raise LogError(f"cannot read training log {path}: {exc}") from None
+    need = ("primitive", "grasp_success", "change_detected")
+    if rows and any(k not in rows[0] for k in need):
+        raise LogError(f"{path}: a training log row needs fields {need}, got {sorted(rows[0])}")
+    return rows
+
+
+def find_logs(path: str) -> list[str]:
+    """Training logs at ``path``: the file, the log of a run dir, or of every run under it."""
+    if os.path.isfile(path):
+        return [path]
+    if not os.path.isdir(path):
+        raise LogError(f"no such training log or run directory: {path}")
+    for name in LOG_NAMES:
+        if os.path.isfile(os.path.join(path, name)):
+            return [os.path.join(path, name)]
+    found = []
+    for root, _dirs, files in sorted(os.walk(path)):
+        for name in LOG_NAMES:
+            if name in files:
+                found.append(os.path.join(root, name))
+                break
+    if not found:
+        raise LogError(f"no training log ({' or '.join(LOG_NAMES)}) under {path}")
+    return sorted(found)
+
+
+def run_label(log_path: str) -> str:
+    """The run's ablation name from its ``config.yaml``, else the run folder's name."""
+    run_dir = os.path.dirname(os.path.abspath(log_path))
+    cfg = os.path.join(run_dir, "config.yaml")
+    if os.path.isfile(cfg):
+        try:
+            from omegaconf import OmegaConf
+
+            c = OmegaConf.load(cfg)
+            name = OmegaConf.select(c, "ablation.name")
+            if name:
+                return str(name)
+        except Exception:  # an unreadable config only costs the label
+            pass
+    return os.path.basename(run_dir)
+
+
+def curves(rows: Sequence[Mapping], window: int) -> dict[str, tuple[list[int], list[float]]]:
+    """Grasp success and push-then-grasp success against iteration."""
+    its = [int(r.get("iteration", i)) for i, r in enumerate(rows)]
+    prims = [str(r["primitive"]) for r in rows]
+    g_ok = [_truth(r["grasp_success"]) for r in rows]
+    p_ok = [p == "push" and _truth(r["change_detected"]) for p, r in zip(prims, rows, strict=True)]
+    grasp_idx = [i for i, p in enumerate(prims) if p == "grasp"]
+    grasp = ([its[i] for i in grasp_idx],
+             moving_success_rate([g_ok[i] for i in grasp_idx], window))
+    ptg = push_then_grasp_flags(prims, g_ok, p_ok)
+    ptg_curve = ([its[i] for i, _ in ptg],
+                 moving_success_rate([ok for _, ok in ptg], max(1, window // 4)))
+    return {"grasp": grasp, "push_then_grasp": ptg_curve}
+
+
+def plot_runs(runs: Mapping[str, Sequence[Mapping]], out: str, window: int = 200,
+              title: str = "Grasp success during training") -> str:
+    """Draw the curves of every run into one PNG (written atomically); return its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pushgrasp.apps.report import _atomic
+
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=100)
+    for k, (label, rows) in enumerate(runs.items()):
+        c = curves(rows, window)
+        color = f"C{k % 10}"
+        ax.plot(*c["grasp"], color=color, label=f"{label}: grasp success")
+        if c["push_then_grasp"][0]:
+            ax.plot(*c["push_then_grasp"], color=color, linestyle=":",
+                    label=f"{label}: push then grasp")
+    ax.set_xlabel("training iteration")
+    ax.set_ylabel(f"success rate (last {window} grasps)")
+    ax.set_ylim(0.0, 1.0)
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    if runs:
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    try:
+        _atomic(out, lambda tmp: fig.savefig(tmp, format="png"))
+    finally:
+        plt.close(fig)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="pushgrasp-plot", description=__doc__.split("\n")[0])
+    ap.add_argument("paths", nargs="+", help="training logs, run dirs or multirun dirs")
+    ap.add_argument("--window", type=int, default=200, help="moving window, in grasp attempts")
+    ap.add_argument("--labels", nargs="*", help="one label per run, in the order found")
+    ap.add_argument("--out", default="learning_curves.png", help="PNG to write")
+    args = ap.parse_args(argv)
+    try:
+        logs = [log for p in args.paths for log in find_logs(p)]
+        if args.labels and len(args.labels) != len(logs):
+            raise LogError(f"--labels gives {len(args.labels)} names for {len(logs)} runs")
+        runs = {}
+        for i, log in enumerate(logs):
+            label = args.labels[i] if args.labels else run_label(log)
+            while label in runs:
+                label += "'"
+            runs[label] = read_log(log)
+        if args.window < 1:
+            raise LogError(f"--window must be >= 1, got {args.window}")
+    except LogError as exc:
+        print(f"pushgrasp-plot: {exc}", file=sys.stderr)
+        return 2
+    out = plot_runs(runs, args.out, args.window)
+    print(f"[plot] {len(runs)} run(s) -> {os.path.abspath(out)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,261 @@
+"""Evaluation reports: ``report.md`` (the paper's Tables 2-4), ``report.json``, Q-map PNGs, MP4.
+
+* ``report.md``: one table per scenario family in the layout of the paper's Tables 2-4 (random
+  arrangements, challenging well-ordered test cases, novel objects; any other scenario in a
+  fourth table), columns Completion / Grasp success / Grasp to push ratio as in the paper, plus
+  action efficiency, runs and the paper's own figure for comparison, followed by the metric
+  definitions (section 3.4.7, eqs 46-47).
+* ``report.json``: the same numbers, the per-run counts they come from, and the run's metadata.
+* Q-map PNGs (Figs 11-12): push and grasp Q values, maximum over the 36 rotations, as a jet
+  heatmap blended over the colour heightmap, upscaled 2x, the chosen action circled in white
+  with a line along its direction; grey panel title with the primitive and Q value.
+  Each PNG is ``QMAP_SIZE`` = (height, width) = (480, 896) pixels.
+* Optional MP4 of one run: one frame per action, the camera image beside the Q-map panel.
+
+Every file is written atomically (tmp file + ``os.replace``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import cv2
+import numpy as np
+
+from pushgrasp.learning.metrics import ScenarioMetrics
+
+PANEL = 448  # pixels per Q-map panel (224 x 224 heightmap upscaled 2x)
+TITLE = 32  # pixels of the title strip
+QMAP_SIZE = (PANEL + TITLE, 2 * PANEL)  # (height, width) of a Q-map PNG
+
+# The paper's figures (completion, grasp success, grasp-to-push ratio; %), Tables 2-4.
+PAPER = {
+    "random26": (80.0, 50.5, 77.1),
+    "challenging/00": (96.8, 84.7, 99.5),
+    "challenging/01": (86.7, 61.4, 95.3),
+    "challenging/02": (96.8, 75.1, 100.0),
+    "novel/00": (74.1, 73.9, 93.9),
+    "novel/01": (80.0, 65.4, 93.2),
+    "novel/02": (100.0, 95.8, 100.0),
+}
+
+FAMILIES = [
+    ("random", "Table 2. Simulation results for random arrangements of objects"),
+    ("challenging", "Table 3. Evaluation metrics of well-ordered arrangements test cases"),
+    ("novel", "Table 4. Simulation results for novel object arrangements"),
+    ("other", "Other scenarios"),
+]
+
+DEFINITIONS = """\
+## Metric definitions (section 3.4.7)
+
+A run starts from the scenario's arrangement and ends when the workspace is clear, when more than
+{max_failures} consecutive actions failed (the clearance rule), when the cell had to be reset
+(an object pushed out of the workspace, a simulator fault), or after {max_actions} actions. An
+action fails when it achieved nothing: a grasp that did not hold an object, a push that caused
+no detected change (eq. 45), or a target the robot refused.
+
+- **Completion** (average percent clearance): the percentage of the n runs that removed every
+  object without failing more than {max_failures} times in a row.
+- **Grasp success** (eq. 46): N_successful_grasp / N_grasp_attempts * 100 %, computed per run and
+  averaged over the runs that attempted a grasp (pooled over all runs in report.json).
+- **Grasp to push ratio** (eq. 47): N_grasp_success / N_push_success * 100 %, over all runs of the
+  scenario; "n/a" where no push succeeded. A push succeeds when it changed the scene (eq. 45).
+- **Action efficiency** (VPG): objects removed / actions taken * 100 %, per run, averaged.
+"""
+
+
+def family(scenario: str) -> str:
+    """The table a scenario belongs in: random, challenging, novel or other."""
+    if scenario.startswith("random") or scenario == "train":
+        return "random"
+    for fam in ("challenging", "novel"):
+        if scenario.startswith(fam):
+            return fam
+    return "other"
+
+
+def _pct(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.1f} %"
+
+
+def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, Any],
+                    max_failures: int = 10, max_actions: int | None = None) -> str:
+    """The text of ``report.md``."""
+    lines = ["# pushgrasp evaluation report", ""]
+    for key in ("checkpoint", "robot", "model", "runs_per_scenario", "seed", "date"):
+        if key in meta:
+            lines.append(f"- {key.replace('_', ' ')}: `{meta[key]}`")
+    lines.append("")
+    for fam, title in FAMILIES:
+        names = [n for n in metrics if family(n) == fam]
+        if not names:
+            continue
+        lines += [f"## {title}", "",
+                  "| Test-cases | Completion | Grasp success | Grasp to push ratio "
+                  "| Action efficiency | Runs | Paper (completion / grasp / ratio) |",
+                  "|---|---|---|---|---|---|---|"]
+        for n in names:
+            m = metrics[n]
+            paper = PAPER.get(n)
+            ref = " / ".join(f"{v:.1f} %" for v in paper) if paper else "-"
+            lines.append(f"| {n} | {_pct(m.completion)} | {_pct(m.grasp_success)} | "
+                         f"{_pct(m.grasp_to_push_ratio)} | {_pct(m.action_efficiency)} | "
+                         f"{m.runs} | {ref} |")
+        lines.append("")
+    lines.append(DEFINITIONS.format(max_failures=max_failures,
+                                    max_actions=max_actions if max_actions else "no limit of"))
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# atomic writes
+# ----------------------------------------------------------------------------------------------
+
+
+def _atomic(path: str, write) -> str:
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    suffix = os.path.splitext(path)[1]
+    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp" + suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return path
+
+
+def write_text(path: str, text: str) -> str:
+    def w(tmp):
+        with open(tmp, "w") as f:
+            f.write(text)
+
+    return _atomic(path, w)
+
+
+def write_json(path: str, payload: Any) -> str:
+    return write_text(path, json.dumps(payload, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if hasattr(o, "as_dict"):
+        return o.as_dict()
+    raise TypeError(f"cannot write {type(o).__name__} to JSON")
+
+
+def write_png(path: str, rgb: np.ndarray) -> str:
+    def w(tmp):
+        if not cv2.imwrite(tmp, cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)):
+            raise OSError(f"could not write PNG {path}")
+
+    return _atomic(path, w)
+
+
+def write_report(out_dir: str, metrics: Mapping[str, ScenarioMetrics],
+                 runs: Mapping[str, Sequence[Mapping]], meta: Mapping[str, Any],
+                 max_failures: int = 10, max_actions: int | None = None) -> dict[str, str]:
+    """Write ``report.md`` and ``report.json`` into ``out_dir``; return their paths."""
+    md = write_text(os.path.join(out_dir, "report.md"),
+                    markdown_report(metrics, meta, max_failures, max_actions))
+    payload = {"meta": dict(meta), "max_consecutive_failures": max_failures,
+               "max_actions_per_run": max_actions,
+               "scenarios": {n: {"metrics": m.as_dict(), "paper": PAPER.get(n),
+                                 "runs": list(runs.get(n, []))} for n, m in metrics.items()}}
+    js = write_json(os.path.join(out_dir, "report.json"), payload)
+    return {"markdown": md, "json": js}
+
+
+# ----------------------------------------------------------------------------------------------
+# Q-map images (Figs 11-12)
+# ----------------------------------------------------------------------------------------------
+
+
+def _panel(color: np.ndarray, q: np.ndarray, marked: tuple[int, int, float] | None,
+           title: str) -> np.ndarray:
+    """One panel: ``q`` (H, W) as a jet heatmap over ``color`` (H, W, 3), upscaled to PANEL."""
+    q = np.nan_to_num(np.asarray(q, dtype=np.float64))
+    lo, hi = float(q.min()), float(q.max())
+    norm = np.zeros_like(q) if hi - lo < 1e-12 else (q - lo) / (hi - lo)
+    heat = cv2.applyColorMap((norm * 255).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1]
+    img = (0.5 * heat + 0.5 * color).astype(np.uint8)
+    img = cv2.resize(img, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST)
+    img = np.ascontiguousarray(img)
+    if marked is not None:
+        row, col, theta = marked
+        sy, sx = PANEL / q.shape[0], PANEL / q.shape[1]
+        c = (int(round((col + 0.5) * sx)), int(round((row + 0.5) * sy)))
+        cv2.circle(img, c, 14, (255, 255, 255), 2, cv2.LINE_AA)
+        tip = (int(round(c[0] + 28 * math.cos(theta))), int(round(c[1] + 28 * math.sin(theta))))
+        cv2.line(img, c, tip, (255, 255, 255), 2, cv2.LINE_AA)
+    strip = np.full((TITLE, PANEL, 3), 60, np.uint8)
+    cv2.putText(strip, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return np.concatenate([strip, img], axis=0)
+
+
+def qmap_image(color: np.ndarray, push_q: np.ndarray, grasp_q: np.ndarray,
+               action: Any | None) -> np.ndarray:
+    """Push and grasp Q maps side by side (``QMAP_SIZE``), ``action`` marked on its map.
+
+    ``push_q``, ``grasp_q``: (H, W) or (36, H, W) Q values; with rotations, the maximum over
+    rotations is shown. ``action``: a ``workcell.Action`` (or None).
+    """
+    pq = np.asarray(push_q)
+    gq = np.asarray(grasp_q)
+    pq = pq.max(axis=0) if pq.ndim == 3 else pq
+    gq = gq.max(axis=0) if gq.ndim == 3 else gq
+    if pq.shape != color.shape[:2] or gq.shape != color.shape[:2]:
+        raise ValueError(f"Q maps {pq.shape}, {gq.shape} do not match the colour heightmap "
+                         f"{color.shape[:2]}")
+    panels = []
+    for name, q in (("push", pq), ("grasp", gq)):
+        mark = None
+        title = f"{name} Q: max {float(np.max(q)):.3f}"
+        if action is not None and action.primitive == name:
+            mark = (action.row, action.col, action.rotation * 2 * math.pi / 36)
+            title += f" | chosen r={action.rotation} Q={action.q_value:.3f}"
+        panels.append(_panel(color, q, mark, title))
+    return np.concatenate(panels, axis=1)
+
+
+def write_qmap_png(path: str, color: np.ndarray, push_q: np.ndarray, grasp_q: np.ndarray,
+                   action: Any | None) -> str:
+    return write_png(path, qmap_image(color, push_q, grasp_q, action))
+
+
+def write_mp4(path: str, frames: Sequence[np.ndarray], fps: float = 2.0) -> str | None:
+    """Write RGB ``frames`` (all one size) as an MP4 (``mp4v``); None if there are none."""
+    if not frames:
+        return None
+    h, w = frames[0].shape[:2]
+
+    def wr(tmp):
+        vw = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+        if not vw.isOpened():
+            raise OSError(f"OpenCV cannot write MP4 video {path}")
+        for f in frames:
+            vw.write(cv2.cvtColor(np.ascontiguousarray(f), cv2.COLOR_RGB2BGR))
+        vw.release()
+
+    return _atomic(path, wr)
+
+
+def video_frame(camera_rgb: np.ndarray, qmap_rgb: np.ndarray) -> np.ndarray:
+    """The camera image scaled to the Q-map panel's height, beside it."""
+    h = qmap_rgb.shape[0]
+    scale = h / camera_rgb.shape[0]
+    cam = cv2.resize(camera_rgb, (int(round(camera_rgb.shape[1] * scale)), h))
+    return np.concatenate([cam, qmap_rgb], axis=1)

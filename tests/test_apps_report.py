@@ -1,0 +1,95 @@
+"""Reports: tables in the paper's layout, JSON agreeing with the metrics, PNG/MP4 images."""
+
+import json
+import math
+from types import SimpleNamespace
+
+import cv2
+import numpy as np
+import pytest
+
+from pushgrasp.apps.report import (
+    QMAP_SIZE,
+    family,
+    markdown_report,
+    qmap_image,
+    write_mp4,
+    write_qmap_png,
+    write_report,
+)
+from pushgrasp.learning.metrics import Step, scenario_metrics, summarize_run
+
+
+def _metrics():
+    cleared = summarize_run([Step("grasp", True, True, True, 0)], 1)
+    failed = summarize_run([Step("push", True, False, True, 1), Step("grasp", True, True, True, 1)]
+                           + [Step("grasp", True, False, False, 1)] * 11, 2)
+    return {"random26": scenario_metrics([cleared, failed]),
+            "challenging/00": scenario_metrics([cleared]),
+            "novel/02": scenario_metrics([failed]),
+            "mycase": scenario_metrics([cleared])}, [cleared, failed]
+
+
+def test_families():
+    assert [family(n) for n in ("random26", "challenging/01", "novel/00", "file")] == [
+        "random", "challenging", "novel", "other"]
+
+
+def test_markdown_has_the_paper_tables_and_definitions():
+    m, _ = _metrics()
+    md = markdown_report(m, {"checkpoint": "x.pt"}, max_failures=10, max_actions=50)
+    for title in ("Table 2.", "Table 3.", "Table 4.", "Other scenarios",
+                  "eq. 46", "eq. 47", "Completion", "more than\n10 consecutive"):
+        assert title in md
+    # random26: 1 of 2 runs cleared; grasp success (100 + 1/12*100)/2; ratio 2 grasps / 1 push
+    row = next(ln for ln in md.splitlines() if ln.startswith("| random26 "))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "50.0 %"
+    assert cells[2] == f"{(100 + 100 / 12) / 2:.1f} %"
+    assert cells[3] == "200.0 %"
+    assert cells[6] == "80.0 % / 50.5 % / 77.1 %"  # the paper's Table 2
+    row = next(ln for ln in md.splitlines() if ln.startswith("| challenging/00 "))
+    assert "n/a" in row  # no successful push: eq. 47 undefined
+
+
+def test_write_report_json_round_trip(tmp_path):
+    m, runs = _metrics()
+    paths = write_report(str(tmp_path), m, {"random26": [r.as_dict() for r in runs]},
+                         {"checkpoint": "x.pt"})
+    data = json.loads(open(paths["json"]).read())
+    assert data["scenarios"]["random26"]["metrics"]["completion"] == pytest.approx(50.0)
+    assert data["scenarios"]["random26"]["runs"][1]["ended_by"] == "failures"
+    assert data["scenarios"]["novel/02"]["paper"] == [100.0, 95.8, 100.0]
+    assert open(paths["markdown"]).read().startswith("# pushgrasp evaluation report")
+    assert not list(tmp_path.glob("*.tmp*"))
+
+
+def test_qmap_png_marks_the_chosen_action(tmp_path):
+    color = np.full((224, 224, 3), 128, np.uint8)
+    grasp_q = np.zeros((36, 224, 224), np.float32)
+    grasp_q[9, 100, 60] = 1.0
+    push_q = np.random.default_rng(0).random((224, 224)).astype(np.float32)
+    action = SimpleNamespace(primitive="grasp", rotation=9, row=100, col=60, q_value=1.0)
+    img = qmap_image(color, push_q, grasp_q, action)
+    assert img.shape == QMAP_SIZE + (3,)
+    # the white circle: radius 14 around the action's upscaled pixel in the right (grasp) panel
+    cy, cx = 32 + 201, 448 + 121
+    ring = [img[int(round(cy + 14 * math.sin(a))), int(round(cx + 14 * math.cos(a)))]
+            for a in np.linspace(0, 2 * math.pi, 16, endpoint=False)]
+    assert np.mean([p.min() for p in ring]) > 200
+    path = write_qmap_png(str(tmp_path / "q.png"), color, push_q, grasp_q, action)
+    back = cv2.imread(path)
+    assert back.shape == QMAP_SIZE + (3,) and back.std() > 5
+    with pytest.raises(ValueError, match="do not match"):
+        qmap_image(color, push_q[:10], grasp_q, action)
+
+
+def test_mp4(tmp_path):
+    frames = [np.full((64, 96, 3), 40 * i, np.uint8) for i in range(4)]
+    path = write_mp4(str(tmp_path / "run.mp4"), frames, fps=2)
+    cap = cv2.VideoCapture(path)
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    assert n == 4
+    assert write_mp4(str(tmp_path / "none.mp4"), []) is None
