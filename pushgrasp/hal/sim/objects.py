@@ -1,0 +1,555 @@
+"""The object library: the training blocks and the paper's novel objects, generated in code.
+
+Nothing is downloaded. Each shape is a short list of collision primitives (boxes, cylinders,
+capsules) or small convex meshes built here (``half_cylinder``, ``triangular_prism``,
+``convex_slab``), with a target mass, a sliding friction and a contact dimension.
+
+Conventions chosen here (the issue was silent):
+
+* Every shape's frame sits at the centre of its axis-aligned bounding box, and the identity
+  orientation is a stable resting pose with z up (a standing cube, cylinder and tall cuboid, a flat
+  cuboid, a prism on its rectangular face, an arch on its two legs, a bottle, banana, screwdriver,
+  scissors, fork and wrench lying on the table, cups standing upright). So an object resting at
+  identity has its centre at ``z = half_extents[2]`` above the table.
+* ``ObjectSpec.euler`` is (rx, ry, rz) in radians, extrinsic x-y-z: ``R = Rz(rz) Ry(ry) Rx(rx)``.
+* Masses follow the materials (wooden toy blocks at about 600 kg/m^3; a plastic bottle, paper
+  cups, a banana, a screwdriver, scissors, a steel fork and wrench); each geom's density is set so
+  the object's total mass equals ``ShapeInfo.mass`` and MuJoCo computes the inertia from the geoms.
+* Friction: 0.6 for the blocks, 0.35-0.6 for the novel objects (metal tools and the bottle are
+  slippery). Round objects use ``condim=6`` with a small rolling friction so a cylinder that lands
+  on its side stops rolling; the others use ``condim=4`` (torsional friction keeps a grasped
+  object from spinning between the fingers). Collision geometry is kept to <= 7 geoms per object.
+* The arch's opening is rectangular (two legs and a beam), not VPG's round cut-out; the cups'
+  walls are 8 flat staves over a base disc; the scissors' finger rings are solid discs.
+
+``add_object(body, spec)`` builds the geoms in a small child ``MjSpec`` and attaches them to the
+free body the scene manager made (``MjsBody.attach_frame``), which copies any mesh assets into
+the parent spec under the body's name as prefix, so no access to the parent ``MjSpec`` is needed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from pushgrasp.workspace import Workspace
+
+# --------------------------------------------------------------------------------------------
+# Rotations (extrinsic x-y-z Euler angles)
+# --------------------------------------------------------------------------------------------
+
+
+def euler_to_matrix(euler: Sequence[float]) -> np.ndarray:
+    """R = Rz(rz) @ Ry(ry) @ Rx(rx) for ``euler = (rx, ry, rz)`` in radians."""
+    rx, ry, rz = (float(a) for a in euler)
+    cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
+                              math.cos(rz), math.sin(rz))
+    return np.array([
+        [cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],
+        [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
+        [-sy, cy * sx, cy * cx],
+    ])
+
+
+def matrix_to_euler(R: np.ndarray) -> tuple[float, float, float]:
+    """Inverse of :func:`euler_to_matrix` (ry in [-pi/2, pi/2])."""
+    R = np.asarray(R, dtype=np.float64)
+    ry = math.asin(float(np.clip(-R[2, 0], -1.0, 1.0)))
+    if abs(R[2, 0]) < 1.0 - 1e-9:
+        rx = math.atan2(R[2, 1], R[2, 2])
+        rz = math.atan2(R[1, 0], R[0, 0])
+    else:  # gimbal lock: put everything in rz
+        rx = 0.0
+        rz = math.atan2(-R[0, 1], R[1, 1])
+    return (rx, ry, rz)
+
+
+def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).ravel())
+    return q
+
+
+def euler_to_quat(euler: Sequence[float]) -> np.ndarray:
+    """MuJoCo quaternion (w, x, y, z) of the extrinsic x-y-z Euler angles."""
+    return _quat_from_matrix(euler_to_matrix(euler))
+
+
+def _axis_quat(axis: str, angle: float = math.pi / 2) -> list[float]:
+    """Quaternion turning a geom's local z axis onto ``axis`` ('x' or 'y'), or about z."""
+    h = 0.5 * angle
+    if axis == "x":  # rotate about y by +90 deg: local z -> +x
+        return [math.cos(h), 0.0, math.sin(h), 0.0]
+    if axis == "y":  # rotate about x by -90 deg: local z -> +y
+        return [math.cos(h), -math.sin(h), 0.0, 0.0]
+    if axis == "z":  # yaw by ``angle``
+        return [math.cos(h), 0.0, 0.0, math.sin(h)]
+    raise ValueError(axis)
+
+
+# --------------------------------------------------------------------------------------------
+# Geometry of one shape: a list of parts
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Part:
+    """One collision geom of a shape, in the shape's frame."""
+
+    kind: str  # "box" | "cylinder" | "capsule" | "mesh"
+    size: tuple[float, ...] = ()  # MuJoCo sizes: box half-extents; cylinder/capsule (r, half-len)
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    vertices: tuple[tuple[float, float, float], ...] = ()  # mesh only, convex, shape frame
+    faces: tuple[tuple[int, int, int], ...] = ()  # mesh only, outward (counter-clockwise)
+
+    @property
+    def volume(self) -> float:
+        if self.kind == "box":
+            return 8.0 * self.size[0] * self.size[1] * self.size[2]
+        if self.kind == "cylinder":
+            return math.pi * self.size[0] ** 2 * 2.0 * self.size[1]
+        if self.kind == "capsule":
+            r, h = self.size[0], self.size[1]
+            return math.pi * r * r * 2.0 * h + 4.0 / 3.0 * math.pi * r ** 3
+        if self.kind == "mesh":
+            v = np.asarray(self.vertices)
+            f = np.asarray(self.faces)
+            return float(np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum()
+                         / 6.0)
+        raise ValueError(f"unknown part kind {self.kind!r}")
+
+
+def _prism_mesh(polygon: Sequence[tuple[float, float]], half_depth: float, plane: str
+                ) -> tuple[tuple, tuple]:
+    """A convex right prism: ``polygon`` (counter-clockwise, convex) extruded by +-half_depth.
+
+    ``plane="xy"``: polygon in (x, y), extruded along z. ``plane="xz"``: polygon in (x, z),
+    extruded along y.
+    """
+    n = len(polygon)
+    verts = []
+    for side in (-1.0, 1.0):
+        for a, b in polygon:
+            if plane == "xy":
+                verts.append((a, b, side * half_depth))
+            else:
+                verts.append((a, side * half_depth, b))
+    faces = []
+    # Caps: fan triangulation.
+    for i in range(1, n - 1):
+        faces.append((0, i + 1, i))  # the "-" cap
+        faces.append((n, n + i, n + i + 1))  # the "+" cap
+    # Sides.
+    for i in range(n):
+        j = (i + 1) % n
+        faces.append((i, j, n + j))
+        faces.append((i, n + j, n + i))
+    # Orientation depends on the handedness of the extrusion axis; fix it by the sign of the volume.
+    v = np.asarray(verts)
+    f = np.asarray(faces)
+    vol = np.einsum("ij,ij->i", v[f[:, 0]], np.cross(v[f[:, 1]], v[f[:, 2]])).sum()
+    if vol < 0:
+        faces = [(a, c, b) for a, b, c in faces]
+    return tuple(verts), tuple(faces)
+
+
+def _orient_outward(verts, faces) -> tuple[tuple, tuple]:
+    """Orient each triangle of a convex mesh so its normal points away from the centroid."""
+    v = np.asarray(verts, dtype=np.float64)
+    c = v.mean(axis=0)
+    out = []
+    for a, b, d in faces:
+        n = np.cross(v[b] - v[a], v[d] - v[a])
+        out.append((a, b, d) if np.dot(n, v[a] + v[b] + v[d] - 3 * c) > 0 else (a, d, b))
+    return tuple(tuple(float(x) for x in p) for p in v), tuple(out)
+
+
+def _slab_part(half: float, chamfer: float, half_height: float) -> Part:
+    """A convex slab: square base 2*half wide, top face the square with its corners cut by
+    ``chamfer`` (an octagon). A flat square base keeps MuJoCo's mesh-plane contact steady
+    (an octagonal base rocks between vertex subsets)."""
+    h, c, z = half, chamfer, half_height
+    bottom = [(h, -h), (h, h), (-h, h), (-h, -h)]
+    top = [(h, -c), (h, c), (c, h), (-c, h), (-h, c), (-h, -c), (-c, -h), (c, -h)]
+    verts = [(x, y, -z) for x, y in bottom] + [(x, y, z) for x, y in top]
+    faces = [(0, 1, 2), (0, 2, 3)] + [(4, 4 + i, 5 + i) for i in range(1, 7)]
+    for k in range(4):  # side k: base edge k -> k+1, top edge 2k -> 2k+1, corner to 2k+2
+        b0, b1 = k, (k + 1) % 4
+        t0, t1, t2 = 4 + 2 * k, 5 + 2 * k, 4 + (2 * k + 2) % 8
+        faces += [(b0, b1, t1), (b0, t1, t0), (b1, t2, t1)]
+    verts, faces = _orient_outward(verts, faces)
+    return Part("mesh", vertices=verts, faces=faces)
+
+
+def _mesh_part(polygon, half_depth, plane) -> Part:
+    verts, faces = _prism_mesh(polygon, half_depth, plane)
+    return Part("mesh", vertices=verts, faces=faces)
+
+
+def _cup_parts(radius: float, height: float, wall: float = 0.004, base: float = 0.005
+               ) -> list[Part]:
+    """An open cup standing on its base: a base disc and 8 wall staves (above the base)."""
+    h = 0.5 * height
+    parts = [Part("cylinder", (radius, 0.5 * base), (0.0, 0.0, -h + 0.5 * base))]
+    n = 8
+    chord_half = radius * math.tan(math.pi / n)
+    stave_h = 0.5 * (height - base)
+    zc = -h + base + stave_h
+    for k in range(n):
+        a = 2 * math.pi * k / n
+        r = radius - 0.5 * wall
+        parts.append(Part("box", (0.5 * wall, chord_half, stave_h),
+                          (r * math.cos(a), r * math.sin(a), zc), tuple(_axis_quat("z", a))))
+    return parts
+
+
+def _banana_parts() -> list[Part]:
+    """A curved banana: 5 capsules along a 10 cm-radius arc in the table plane, thickest mid."""
+    R, span, n = 0.10, math.radians(100.0), 5
+    radii = [0.012, 0.0155, 0.017, 0.0155, 0.012]
+    angles = [-0.5 * span + span * (k + 0.5) / n for k in range(n)]
+    seg_half = R * span / n * 0.5
+    pts = [(R * math.sin(a), -R * math.cos(a)) for a in angles]  # arc bulging to -y
+    zmax = max(radii)
+    parts = []
+    for (x, y), a, r in zip(pts, angles, radii, strict=True):
+        # Capsule axis along the arc tangent (direction (cos a, sin a)), lying at the height
+        # where its underside touches the table.
+        yaw = a
+        q_yaw = np.array(_axis_quat("z", yaw))
+        q_x = np.array(_axis_quat("x"))
+        q = np.zeros(4)
+        mujoco.mju_mulQuat(q, q_yaw, q_x)
+        parts.append(Part("capsule", (r, max(seg_half - 0.3 * r, 0.004)), (x, y, r - zmax),
+                          tuple(q)))
+    return _centre(parts)
+
+
+def _centre(parts: list[Part]) -> list[Part]:
+    """Shift parts so the bounding box of their (approximate) extents is centred at the origin."""
+    lo, hi = _parts_bounds(parts)
+    c = 0.5 * (lo + hi)
+    return [Part(p.kind, p.size, tuple(np.asarray(p.pos) - c), p.quat,
+                 tuple(tuple(np.asarray(v) - c) for v in p.vertices), p.faces) for p in parts]
+
+
+def _part_points(p: Part) -> np.ndarray:
+    """Points whose hull bounds the part (corners of its local bounding box), in the shape frame."""
+    if p.kind == "mesh":
+        return np.asarray(p.vertices)
+    if p.kind == "box":
+        ext = np.asarray(p.size)
+    elif p.kind == "cylinder":
+        ext = np.array([p.size[0], p.size[0], p.size[1]])
+    else:  # capsule
+        ext = np.array([p.size[0], p.size[0], p.size[1] + p.size[0]])
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * ext
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(p.quat, dtype=np.float64))
+    return corners @ R.reshape(3, 3).T + np.asarray(p.pos)
+
+
+def _parts_bounds(parts: Sequence[Part]) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.concatenate([_part_points(p) for p in parts])
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+# --------------------------------------------------------------------------------------------
+# The library
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ShapeInfo:
+    """Metadata of one library shape (SI units)."""
+
+    name: str
+    category: str  # "block" (training) | "novel"
+    half_extents: tuple[float, float, float]  # of the bounding box at identity orientation
+    mass: float  # kg
+    friction: float  # sliding friction coefficient
+    parts: tuple[Part, ...] = field(repr=False, default=())
+    condim: int = 4
+    rolling_friction: float = 0.0  # m, used with condim 6
+    vpg_mesh: str | None = None  # VPG's block mesh name, e.g. "4.obj"
+    description: str = ""
+
+    @property
+    def size(self) -> tuple[float, float, float]:
+        """Full bounding-box size (m) at identity orientation."""
+        return tuple(2.0 * h for h in self.half_extents)
+
+    @property
+    def bounding_radius(self) -> float:
+        """Radius of the sphere around the frame origin that contains the shape."""
+        return float(np.linalg.norm(self.half_extents))
+
+    @property
+    def volume(self) -> float:
+        return float(sum(p.volume for p in self.parts))
+
+
+def _shape(name, category, parts, mass, friction, *, condim=4, rolling=0.0, vpg=None, desc=""
+           ) -> ShapeInfo:
+    parts = tuple(parts)
+    lo, hi = _parts_bounds(parts)
+    if not np.allclose(lo, -hi, atol=1e-9):
+        raise AssertionError(f"shape {name} is not centred: {lo} {hi}")
+    return ShapeInfo(name, category, tuple(float(h) for h in hi), mass, friction, parts, condim,
+                     rolling, vpg, desc)
+
+
+def _half_cylinder_polygon(r: float, n: int = 10) -> list[tuple[float, float]]:
+    """Half disc of radius r, flat side down, centred on its bounding box (x, z)."""
+    pts = [(r * math.cos(math.pi * k / n), r * math.sin(math.pi * k / n) - 0.5 * r)
+           for k in range(n + 1)]
+    return pts  # counter-clockwise from (r, -r/2) over the top to (-r, -r/2)
+
+
+def _build_library() -> dict[str, ShapeInfo]:
+    lib: list[ShapeInfo] = []
+    wood = 600.0  # kg/m^3
+
+    def block(name, parts, vpg, desc, condim=4, rolling=0.0):
+        vol = sum(p.volume for p in parts)
+        lib.append(_shape(name, "block", parts, round(wood * vol, 4), 0.6, condim=condim,
+                          rolling=rolling, vpg=vpg, desc=desc))
+
+    block("cube", [Part("box", (0.025, 0.025, 0.025))], "4.obj", "5 cm cube")
+    block("cuboid", [Part("box", (0.05, 0.025, 0.0125))], "3.obj", "10 x 5 x 2.5 cm, lying flat")
+    block("tall_cuboid", [Part("box", (0.025, 0.025, 0.05))], "6.obj", "5 x 5 x 10 cm, standing")
+    block("cylinder", [Part("cylinder", (0.0225, 0.025))], "8.obj", "d 4.5 x 5 cm, standing",
+          condim=6, rolling=0.002)
+    block("half_cylinder", [_mesh_part(_half_cylinder_polygon(0.025), 0.025, "xz")], "7.obj",
+          "5 x 5 x 2.5 cm, flat side down, axis along y")
+    block("triangular_prism",
+          [_mesh_part([(-0.0465, -0.0245), (0.0465, -0.0245), (0.0, 0.0245)], 0.025, "xz")],
+          "0.obj", "9.3 x 5 x 4.9 cm, on its rectangular face, axis along y")
+    block("arch", [Part("box", (0.0125, 0.025, 0.025), (-0.0375, 0.0, 0.0)),
+                   Part("box", (0.0125, 0.025, 0.025), (0.0375, 0.0, 0.0)),
+                   Part("box", (0.025, 0.025, 0.0125), (0.0, 0.0, 0.0125))],
+          "1.obj", "10 x 5 x 5 cm, two legs and a beam, opening along y")
+    block("convex_slab", [_slab_part(0.03, 0.015, 0.0125)], "2.obj",
+          "6 x 6 x 2.5 cm slab, square base, top corners bevelled to an octagon, lying flat")
+
+    def novel(name, parts, mass, friction, desc, condim=4, rolling=0.0):
+        lib.append(_shape(name, "novel", _centre(list(parts)), mass, friction, condim=condim,
+                          rolling=rolling, desc=desc))
+
+    # Bottle lying along x: 12 cm body d 6.4 cm, shoulder, neck and cap; 19 cm long.
+    rb = 0.032
+    novel("bottle", [Part("cylinder", (rb, 0.06), (0.0, 0.0, 0.0), tuple(_axis_quat("x"))),
+                     Part("cylinder", (0.022, 0.012), (0.072, 0.0, 0.0), tuple(_axis_quat("x"))),
+                     Part("cylinder", (0.013, 0.021), (0.105, 0.0, 0.0), tuple(_axis_quat("x")))],
+          0.12, 0.45, "plastic bottle lying on its side, 19 cm long, d 6.4 cm",
+          condim=6, rolling=0.003)
+    novel("cup_small", _cup_parts(0.030, 0.060), 0.04, 0.5, "open cup d 6 x 6 cm, upright",
+          condim=6, rolling=0.002)
+    novel("cup_medium", _cup_parts(0.0375, 0.080), 0.06, 0.5, "open cup d 7.5 x 8 cm, upright",
+          condim=6, rolling=0.002)
+    novel("cup_large", _cup_parts(0.045, 0.095), 0.09, 0.5, "open cup d 9 x 9.5 cm, upright",
+          condim=6, rolling=0.002)
+    novel("banana", _banana_parts(), 0.12, 0.6, "curved banana, about 18 cm long, d 3.4 cm",
+          condim=6, rolling=0.003)
+    # Screwdriver along x: handle d 2.8 x 10 cm, shaft d 0.7 x 10 cm, both on one axis.
+    novel("screwdriver", [Part("cylinder", (0.014, 0.05), (-0.05, 0.0, 0.0),
+                               tuple(_axis_quat("x"))),
+                          Part("capsule", (0.0035, 0.0465), (0.05, 0.0, 0.0),
+                               tuple(_axis_quat("x")))],
+          0.07, 0.5, "screwdriver, 20 cm, handle d 2.8 cm", condim=6, rolling=0.003)
+    # Scissors along x: two crossed blades and two solid finger rings (1.2 cm thick).
+    blade = 0.045
+    yaw = math.radians(7.0)
+    novel("scissors", [Part("box", (blade, 0.006, 0.004), (0.03, 0.0, -0.002),
+                            tuple(_axis_quat("z", yaw))),
+                       Part("box", (blade, 0.006, 0.004), (0.03, 0.0, -0.002),
+                            tuple(_axis_quat("z", -yaw))),
+                       Part("cylinder", (0.019, 0.006), (-0.035, 0.021, 0.0)),
+                       Part("cylinder", (0.019, 0.006), (-0.035, -0.021, 0.0))],
+          0.08, 0.5, "scissors, 17 cm, finger rings 1.2 cm thick")
+    # Fork along x: 1 cm-thick handle, a neck and three tines.
+    tine = [Part("capsule", (0.0028, 0.016), (0.092, dy, -0.0022), tuple(_axis_quat("x")))
+            for dy in (-0.009, 0.0, 0.009)]
+    novel("fork", [Part("box", (0.055, 0.008, 0.005), (0.0, 0.0, 0.0)),
+                   Part("box", (0.012, 0.012, 0.003), (0.066, 0.0, -0.002))] + tine,
+          0.05, 0.4, "steel fork, 19 cm, handle 1 cm thick")
+    # Adjustable wrench along x: handle, head block and two jaws with an opening along +x.
+    novel("adjustable_wrench",
+          [Part("box", (0.07, 0.011, 0.005), (0.0, 0.0, -0.002)),
+           Part("box", (0.014, 0.025, 0.007), (0.084, 0.0, 0.0)),
+           Part("box", (0.011, 0.008, 0.007), (0.109, 0.017, 0.0)),
+           Part("box", (0.011, 0.008, 0.007), (0.109, -0.017, 0.0))],
+          0.22, 0.35, "steel adjustable wrench, 19 cm, jaw opening 1.8 cm")
+    return {s.name: s for s in lib}
+
+
+SHAPES: dict[str, ShapeInfo] = _build_library()
+TRAINING_SHAPES: tuple[str, ...] = tuple(n for n, s in SHAPES.items() if s.category == "block")
+NOVEL_SHAPES: tuple[str, ...] = tuple(n for n, s in SHAPES.items() if s.category == "novel")
+
+# Tableau-10, the palette VPG colours its blocks with (RGB 0-1).
+PALETTE: tuple[tuple[float, float, float], ...] = tuple(
+    (r / 255.0, g / 255.0, b / 255.0) for r, g, b in [
+        (78, 121, 167), (89, 161, 79), (156, 117, 95), (242, 142, 43), (237, 201, 72),
+        (186, 176, 172), (255, 87, 89), (176, 122, 161), (118, 183, 178), (255, 157, 167)])
+
+
+# --------------------------------------------------------------------------------------------
+# Object specs
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object to place: library shape, RGB colour (0-1), position (m) and Euler angles (rad).
+
+    ``position`` is the shape frame's origin (its bounding-box centre) in the robot base frame;
+    ``euler`` = (rx, ry, rz), extrinsic x-y-z (``R = Rz Ry Rx``).
+    """
+
+    shape: str
+    color: tuple[float, float, float]
+    position: tuple[float, float, float]
+    euler: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if self.shape not in SHAPES:
+            raise ValueError(f"unknown object shape {self.shape!r}; choose one of "
+                             f"{sorted(SHAPES)}")
+        for name, value in (("color", self.color), ("position", self.position),
+                            ("euler", self.euler)):
+            arr = np.asarray(value, dtype=np.float64)
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"ObjectSpec.{name} must be 3 finite numbers, got {value!r}")
+            object.__setattr__(self, name, tuple(float(v) for v in arr))
+        if not all(0.0 <= c <= 1.0 for c in self.color):
+            raise ValueError(f"ObjectSpec.color must lie in [0, 1] (RGB), got {self.color}")
+
+    @property
+    def info(self) -> ShapeInfo:
+        return SHAPES[self.shape]
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return euler_to_matrix(self.euler)
+
+    @property
+    def quat(self) -> np.ndarray:
+        """MuJoCo quaternion (w, x, y, z) of the orientation."""
+        return euler_to_quat(self.euler)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """4x4 pose of the object frame in the base frame."""
+        T = np.eye(4)
+        T[:3, :3] = self.rotation
+        T[:3, 3] = self.position
+        return T
+
+    def with_pose(self, T: np.ndarray) -> ObjectSpec:
+        """The same object at pose ``T`` (4x4)."""
+        T = np.asarray(T, dtype=np.float64)
+        return ObjectSpec(self.shape, self.color, tuple(T[:3, 3]), matrix_to_euler(T[:3, :3]))
+
+
+def random_color(rng: np.random.Generator) -> tuple[float, float, float]:
+    """A palette colour (VPG's Tableau-10), chosen with ``rng``."""
+    return PALETTE[int(rng.integers(len(PALETTE)))]
+
+
+def random_euler(rng: np.random.Generator) -> tuple[float, float, float]:
+    """A uniformly random orientation (uniform quaternion) as Euler angles."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, q)
+    return matrix_to_euler(R.reshape(3, 3))
+
+
+def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace | None = None,
+                          *, shapes: Sequence[str] = TRAINING_SHAPES, margin: float = 0.10,
+                          drop_height: float = 0.08, layer_height: float = 0.11
+                          ) -> list[ObjectSpec]:
+    """``n`` random objects above the workspace, ready to be dropped together.
+
+    Shapes are drawn uniformly from ``shapes``, colours from the palette, orientations uniformly.
+    As in VPG, x, y are uniform in the workspace shrunk by ``margin`` on every side. Objects are
+    stacked in layers ``layer_height`` apart starting ``drop_height`` above the table; inside a
+    layer the bounding spheres do not overlap, so nothing starts in penetration.
+    """
+    if n < 0:
+        raise ValueError(f"number of objects must be >= 0, got {n}")
+    ws = workspace or Workspace()
+    for s in shapes:
+        if s not in SHAPES:
+            raise ValueError(f"unknown object shape {s!r}; choose from {sorted(SHAPES)}")
+    x_lo, x_hi = ws.x_min + margin, ws.x_max - margin
+    y_lo, y_hi = ws.y_min + margin, ws.y_max - margin
+    if x_hi <= x_lo or y_hi <= y_lo:
+        raise ValueError(f"drop margin {margin} m leaves no room in workspace {ws}")
+    specs: list[ObjectSpec] = []
+    layer: list[tuple[float, float, float]] = []  # (x, y, radius) of the current layer
+    z_layer = ws.z_table + drop_height
+    for _ in range(n):
+        shape = shapes[int(rng.integers(len(shapes)))]
+        r = SHAPES[shape].bounding_radius
+        for _attempt in range(30):
+            x, y = rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)
+            if all((x - a) ** 2 + (y - b) ** 2 > (r + rb) ** 2 for a, b, rb in layer):
+                break
+        else:  # layer full: start the next one above
+            z_layer += layer_height
+            layer = []
+        layer.append((x, y, r))
+        specs.append(ObjectSpec(shape, random_color(rng), (x, y, z_layer), random_euler(rng)))
+    return specs
+
+
+# --------------------------------------------------------------------------------------------
+# MuJoCo model building
+# --------------------------------------------------------------------------------------------
+
+_GEOM_TYPES = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "mesh": mujoco.mjtGeom.mjGEOM_MESH,
+}
+
+
+def add_object(body: mujoco.MjsBody, spec: ObjectSpec) -> None:
+    """Add the geoms, mass, inertia and friction of ``spec.shape`` to ``body``.
+
+    ``body`` is a free body the scene manager created (it adds the freejoint and sets the pose);
+    this adds only geometry, named ``<body name>_<part>``. The object's mass is
+    ``SHAPES[spec.shape].mass`` (uniform density over its geoms), its inertia computed by MuJoCo.
+    """
+    info = spec.info
+    prefix = f"{body.name}_" if body.name else f"{info.name}_"
+    density = info.mass / info.volume
+    rgba = [*spec.color, 1.0]
+    child = mujoco.MjSpec()
+    frame = child.worldbody.add_frame()
+    for k, part in enumerate(info.parts):
+        kwargs = {}
+        if part.kind == "mesh":
+            mesh = child.add_mesh(name=f"mesh{k}")
+            mesh.uservert = np.asarray(part.vertices, dtype=np.float64).ravel().tolist()
+            mesh.userface = np.asarray(part.faces, dtype=np.int32).ravel().tolist()
+            kwargs["meshname"] = f"mesh{k}"
+        else:
+            size = list(part.size) + [0.0] * (3 - len(part.size))
+            kwargs["size"] = size
+            kwargs["pos"] = list(part.pos)
+            kwargs["quat"] = list(part.quat)
+        frame.add_geom(
+            name=f"{k}", type=_GEOM_TYPES[part.kind], density=density, rgba=rgba,
+            friction=[info.friction, 0.005, info.rolling_friction or 0.0001],
+            condim=info.condim, **kwargs,
+        )
+    body.attach_frame(frame, prefix=prefix)
