@@ -87,14 +87,11 @@ class WorkcellConfig:
     push_height_margin: float = 0.0  # m added to the highest point under the footprint
     empty_height: float = 0.02  # m; a pixel above this holds an object (real robot)
     empty_pixels: int = 300  # fewer such pixels: the workspace is empty (real robot)
-    n_objects: int = 10  # training blocks dropped by reset() (the paper: 10)
 
     def __post_init__(self) -> None:
         if self.push_finger_width < 0:
             raise ValueError(f"workcell.push_finger_width must be >= 0 m, got "
                              f"{self.push_finger_width}")
-        if self.n_objects < 1:
-            raise ValueError(f"workcell.n_objects must be >= 1, got {self.n_objects}")
         if self.empty_pixels < 0:
             raise ValueError(f"workcell.empty_pixels must be >= 0, got {self.empty_pixels}")
 
@@ -134,12 +131,12 @@ class Workcell:
 
     ``scene`` is the simulation's scene manager (``hal.sim``), or None on the real robot.
     ``testcase`` (a list of ``hal.sim.objects.ObjectSpec``) makes ``reset()`` reload a test case
-    instead of dropping ``cfg.n_objects`` random training blocks.
+    instead of dropping ``n_objects`` random training blocks (the paper trains with 10).
     """
 
     def __init__(self, arm: Arm, gripper: Gripper, camera: Camera, workspace: Workspace,
                  primitive_cfg: Any, cfg: WorkcellConfig | None = None, scene: Any = None,
-                 testcase: Sequence[Any] | None = None, seed: int = 0,
+                 testcase: Sequence[Any] | None = None, n_objects: int = 10, seed: int = 0,
                  heightmap_fn: Callable | None = None, push_fn: Callable | None = None,
                  grasp_fn: Callable | None = None) -> None:
         self.arm, self.gripper, self.camera = arm, gripper, camera
@@ -148,6 +145,10 @@ class Workcell:
         self.cfg = cfg or WorkcellConfig()
         self.scene = scene
         self.testcase = list(testcase) if testcase is not None else None
+        if n_objects < 1:
+            raise ValueError(f"a workcell drops at least 1 object on reset, got n_objects="
+                             f"{n_objects}")
+        self.n_objects = int(n_objects)
         self.rng = np.random.default_rng(seed)
         self._heightmap_fn = heightmap_fn or _default_heightmaps
         self._push_fn = push_fn or _default_push
@@ -250,7 +251,7 @@ class Workcell:
         return RESET_EMPTY if occupied < self.cfg.empty_pixels else None
 
     def reset(self, n_objects: int | None = None) -> None:
-        """Simulation: reload the test case, or drop ``n_objects`` (default ``cfg.n_objects``)
+        """Simulation: reload the test case, or drop ``n_objects`` (default ``self.n_objects``)
         random training blocks. Real robot: open the gripper; the operator re-spreads objects."""
         self._fault = None
         self._last = None
@@ -260,7 +261,7 @@ class Workcell:
         if self.testcase is not None:
             self.scene.place(self.testcase)
         else:
-            self.scene.reset(int(n_objects or self.cfg.n_objects), rng=self.rng)
+            self.scene.reset(int(n_objects or self.n_objects), rng=self.rng)
         self._expected = int(self.scene.count_in_workspace())
 
     # -- internals ---------------------------------------------------------------------------

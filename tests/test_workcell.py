@@ -216,5 +216,7 @@ def test_context_manager_connects_all_devices():
 
 
 def test_config_validates():
+    with pytest.raises(ValueError, match="push_finger_width"):
+        WorkcellConfig(push_finger_width=-1.0)
     with pytest.raises(ValueError, match="n_objects"):
-        WorkcellConfig(n_objects=0)
+        Workcell(None, None, None, Workspace(), None, n_objects=0)

@@ -1,0 +1,160 @@
+"""The Hydra schema of every app: each room's config dataclass, registered in the ConfigStore.
+
+``register()`` stores a structured schema per app (``train_schema``, ``eval_schema``,
+``demo_schema``) and one per robot backend (``schema/robot/sim``, ``schema/robot/real``). The
+app configs in ``pushgrasp/conf`` put their schema first in their defaults list, and pick the
+robot's schema by interpolating the robot choice::
+
+    defaults:
+      - train_schema
+      - schema/robot@robot: ${robot}
+      - robot: sim
+
+so every yaml value and every command-line override is merged into a typed dataclass: an unknown
+key or a value of the wrong type fails at start-up, before anything runs, with Hydra's message
+naming the key (``Could not override 'robot.foo'``, ``Error merging override iterations=abc``).
+Checks that a type cannot express (a range, a file that must exist) run when the apps turn the
+composed config into the dataclasses (:func:`to_objects`), whose ``__post_init__`` validate and
+name the key too.
+
+The configs are found with ``config_path="pkg://pushgrasp.conf"`` (``CONFIG_MODULE``), which
+works for editable and wheel installs alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from pushgrasp.hal.real.config import RealConfig
+from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.perception.config import PerceptionConfig
+from pushgrasp.workcell import WorkcellConfig
+
+CONFIG_MODULE = "pushgrasp.conf"
+CONFIG_PATH = "pkg://pushgrasp.conf"
+
+ROBOT_SCHEMAS: dict[str, type] = {"sim": SimConfig, "real": RealConfig}
+
+
+class ScenarioKind(Enum):
+    random = "random"  # drop n_objects random training blocks (seeded per run)
+    testcase = "testcase"  # load a test-case file
+
+
+@dataclass
+class ScenarioConfig:
+    """Where a run starts from: the hydra group ``scenario`` (``conf/scenario/*.yaml``)."""
+
+    name: str = MISSING  # the name reports use, e.g. "challenging/00"
+    kind: ScenarioKind = ScenarioKind.random
+    n_objects: int = 10  # random: training blocks dropped per run
+    # testcase: a shipped case ("challenging/00", "novel/01") or a path to a test-case file
+    testcase: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind == ScenarioKind.random and self.n_objects < 1:
+            raise ValueError(f"scenario.n_objects must be >= 1 for a random scenario, got "
+                             f"{self.n_objects}")
+        if self.kind == ScenarioKind.testcase and not self.testcase:
+            raise ValueError(f"scenario {self.name!r} loads a test case: set scenario.testcase "
+                             f"to a shipped case name or a test-case file path")
+
+
+@dataclass
+class TrainAppConfig:
+    """``pushgrasp-train`` (``conf/train.yaml``)."""
+
+    robot: Any = MISSING  # SimConfig | RealConfig, by the schema/robot interpolation
+    model: Any = MISSING
+    ablation: Any = MISSING
+    scenario: ScenarioConfig = MISSING
+    trainer: Any = MISSING
+    primitives: Any = MISSING
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    workcell: WorkcellConfig = field(default_factory=WorkcellConfig)
+    iterations: int = 3000  # the paper's training length (section 3.4.6)
+    seed: int = 0
+    resume: bool = False  # continue the run in run_dir (default: the latest under runs/train)
+    run_dir: str | None = None  # null: hydra's output directory
+    plot_every: int = 25  # iterations between refreshes of the learning-curve PNG
+    plot_window: int = 200  # grasp attempts in the moving window of the curves
+    progress: bool = True  # tqdm progress bar
+
+
+@dataclass
+class EvalAppConfig:
+    """``pushgrasp-eval`` (``conf/eval.yaml``)."""
+
+    robot: Any = MISSING
+    model: Any = MISSING
+    primitives: Any = MISSING
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    workcell: WorkcellConfig = field(default_factory=WorkcellConfig)
+    checkpoint: str = MISSING  # path of a training checkpoint (a .pt file or a run directory)
+    # the scenario group, when chosen (scenario=file scenario.testcase=...), replaces `scenarios`
+    scenario: ScenarioConfig | None = None
+    scenarios: list[str] = field(default_factory=lambda: [
+        "random26", "challenging/00", "challenging/01", "challenging/02",
+        "novel/00", "novel/01", "novel/02"])
+    runs: int = 30  # runs per scenario (VPG)
+    seed: int = 0
+    max_failures: int = 10  # the clearance rule: a run ends after more than this many failures
+    max_actions: int = 100  # safety cap per run (counted as not completed)
+    model_from_checkpoint: bool = True  # use the model section of the checkpoint's run config
+    qmap_pngs: int = 2  # Q-map heatmaps saved per scenario (first actions of the first run)
+    video: bool = False  # MP4 of the first run of each scenario
+    output_dir: str | None = None  # null: hydra's output directory
+    progress: bool = True
+
+
+@dataclass
+class DemoAppConfig:
+    """``python -m pushgrasp.apps.demo`` (``conf/demo.yaml``): train briefly, then evaluate."""
+
+    iterations: int = 60
+    scenarios: list[str] = field(default_factory=lambda: ["challenging/00"])
+    runs: int = 2
+    max_actions: int = 30
+    seed: int = 0
+    train_overrides: list[str] = field(default_factory=list)
+    eval_overrides: list[str] = field(default_factory=list)
+    output_dir: str | None = None
+
+
+def register() -> None:
+    """Store every schema in Hydra's ConfigStore (idempotent)."""
+    cs = ConfigStore.instance()
+    cs.store(name="train_schema", node=TrainAppConfig)
+    cs.store(name="eval_schema", node=EvalAppConfig)
+    cs.store(name="demo_schema", node=DemoAppConfig)
+    for name, schema in ROBOT_SCHEMAS.items():
+        cs.store(group="schema/robot", name=name, node=schema)
+
+
+def robot_backend(cfg: DictConfig) -> str:
+    """``"sim"`` or ``"real"``: which robot schema the composed ``cfg.robot`` was merged into."""
+    typ = OmegaConf.get_type(cfg, "robot")
+    for name, schema in ROBOT_SCHEMAS.items():
+        if typ is schema:
+            return name
+    raise ValueError(f"robot config of type {typ} matches no robot schema {list(ROBOT_SCHEMAS)}")
+
+
+def to_objects(cfg: DictConfig, *keys: str) -> dict[str, Any]:
+    """Instantiate the dataclasses of ``keys`` (running their validation), keyed by name."""
+    out = {}
+    for key in keys:
+        node = OmegaConf.select(cfg, key)
+        if node is None:
+            out[key] = None
+            continue
+        try:
+            out[key] = OmegaConf.to_object(node) if isinstance(node, DictConfig) else node
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"config section {key!r} is invalid: {exc}") from exc
+    return out

@@ -1,0 +1,39 @@
+# pushgrasp-eval: the paper's evaluation protocol (section 3.4.7, Tables 2-4).
+#   pushgrasp-eval checkpoint=runs/train/<run>                     # every scenario, 30 runs each
+#   pushgrasp-eval checkpoint=<ckpt.pt> scenarios=[challenging/00] runs=5
+#   pushgrasp-eval checkpoint=<ckpt.pt> scenario=file scenario.testcase=/path/case.txt
+# Exploration is off. Writes report.md, report.json, episodes.jsonl and Q-map PNGs.
+defaults:
+  - eval_schema
+  - schema/robot@robot: ${robot}
+  - robot: sim
+  - model: paper
+  - scenario: null
+  - _self_
+
+checkpoint: ???
+scenarios: [random26, challenging/00, challenging/01, challenging/02, novel/00, novel/01, novel/02]
+runs: 30
+seed: 0
+max_failures: 10
+max_actions: 100
+model_from_checkpoint: true
+qmap_pngs: 2
+video: false
+output_dir: null
+progress: true
+
+workcell:
+  push_finger_width: 0.02
+  push_height_margin: 0.0
+  empty_height: 0.02
+  empty_pixels: 300
+
+hydra:
+  run:
+    dir: runs/eval/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: runs/eval-multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

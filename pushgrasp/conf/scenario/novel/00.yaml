@@ -1,0 +1,5 @@
+# Novel-object arrangement 00 (Table 4, Figs A.6-A.8): objects never seen in training.
+name: novel/00
+kind: testcase
+n_objects: 0
+testcase: novel/00
