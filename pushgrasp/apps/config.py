@@ -32,6 +32,13 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.learning.config import (
+    AblationConfig,
+    AgentConfig,
+    ModelConfig,
+    ReplayConfig,
+    TrainerConfig,
+)
 from pushgrasp.perception.config import PerceptionConfig
 from pushgrasp.workcell import WorkcellConfig
 
@@ -70,10 +77,12 @@ class TrainAppConfig:
     """``pushgrasp-train`` (``conf/train.yaml``)."""
 
     robot: Any = MISSING  # SimConfig | RealConfig, by the schema/robot interpolation
-    model: Any = MISSING
-    ablation: Any = MISSING
+    model: ModelConfig = MISSING
+    ablation: AblationConfig = MISSING
     scenario: ScenarioConfig = MISSING
-    trainer: Any = MISSING
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    trainer: TrainerConfig = field(default_factory=TrainerConfig)
     primitives: Any = MISSING
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     workcell: WorkcellConfig = field(default_factory=WorkcellConfig)
@@ -91,7 +100,7 @@ class EvalAppConfig:
     """``pushgrasp-eval`` (``conf/eval.yaml``)."""
 
     robot: Any = MISSING
-    model: Any = MISSING
+    model: ModelConfig = MISSING
     primitives: Any = MISSING
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     workcell: WorkcellConfig = field(default_factory=WorkcellConfig)
@@ -154,7 +163,10 @@ def to_objects(cfg: DictConfig, *keys: str) -> dict[str, Any]:
             out[key] = None
             continue
         try:
-            out[key] = OmegaConf.to_object(node) if isinstance(node, DictConfig) else node
+            obj = OmegaConf.to_object(node) if isinstance(node, DictConfig) else node
+            if hasattr(obj, "validate"):
+                obj.validate()
+            out[key] = obj
         except (ValueError, TypeError) as exc:
             raise ValueError(f"config section {key!r} is invalid: {exc}") from exc
     return out

@@ -22,6 +22,43 @@ plot_every: 25
 plot_window: 200
 progress: true
 
+# Deep Q-learning (eqs 34-45); see pushgrasp.learning.config for the choices behind each value.
+agent:
+  gamma: 0.5
+  learning_rate: 1.0e-4
+  momentum: 0.9
+  weight_decay: 2.0e-5
+  epsilon_start: 0.5
+  epsilon_end: 0.1
+  epsilon_decay: 0.99946
+  exploration: primitive
+  target_sync_every: 50
+  huber_delta: 1.0
+  grasp_symmetric_loss: true
+  grasp_reward: 1.0
+  push_reward: 0.5
+  bootstrap_on_reset: false
+
+# Rank-based prioritized replay (eqs 36-37).
+replay:
+  capacity: 10000
+  alpha: 0.7
+  beta: 0.0
+  batch_size: 1
+  storage: memory
+  memmap_dir: null
+
+# The loop of section 3.4.6. run_dir is set by the app (hydra's output directory).
+trainer:
+  iterations: ${iterations}
+  seed: ${seed}
+  run_dir: .
+  log_format: jsonl
+  checkpoint_every: 50
+  resume: ${resume}
+  n_objects: null
+  no_change_reset: 10
+
 workcell:
   push_finger_width: 0.02
   push_height_margin: 0.0

@@ -1,0 +1,97 @@
+"""Build the workcell of an app from its composed config: ``robot=sim`` or ``robot=real``.
+
+The only place above ``hal/`` that knows which backend is in use: it reads the robot schema the
+config was merged into (``apps.config.robot_backend``), builds the devices, and hands them to
+``pushgrasp.workcell.Workcell``. Everything else (learning, evaluation) sees only the workcell.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from pushgrasp.apps.config import ScenarioConfig, ScenarioKind, robot_backend, to_objects
+from pushgrasp.workcell import Workcell
+
+
+def load_testcase(name_or_path: str) -> list[Any]:
+    """The objects of a shipped test case (``challenging/00``) or a test-case file path."""
+    from pushgrasp.hal.sim.testcases import load_testcase as load
+
+    return list(load(name_or_path))
+
+
+def scenario_name(scenario: ScenarioConfig) -> str:
+    """The name reports use: the scenario's, or the file's stem for ``scenario=file``."""
+    if scenario.name == "file" and scenario.testcase:
+        return os.path.splitext(os.path.basename(str(scenario.testcase)))[0]
+    return str(scenario.name)
+
+
+def build_world(cfg: DictConfig, seed: int) -> Any:
+    """The device bundle of ``cfg.robot``: a ``SimWorld`` or the real cell."""
+    backend = robot_backend(cfg)
+    robot = to_objects(cfg, "robot")["robot"]
+    if backend == "sim":
+        from pushgrasp.hal.sim import SimWorld
+
+        return SimWorld(robot, seed=seed)
+    from pushgrasp.hal.real import RealCell
+
+    return RealCell(robot)
+
+
+def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
+                   world: Any | None = None) -> Workcell:
+    """A workcell for ``scenario`` over the robot of ``cfg`` (an existing ``world`` is reused)."""
+    from pushgrasp.perception.heightmap import heightmaps
+
+    objs = to_objects(cfg, "workcell", "primitives", "perception")
+    world = world if world is not None else build_world(cfg, seed)
+    testcase = None
+    n_objects = max(int(scenario.n_objects), 1)
+    if scenario.kind == ScenarioKind.testcase:
+        if getattr(world, "scene", None) is None:
+            raise ValueError(f"scenario {scenario.name!r} loads a test case, which needs the "
+                             f"simulation (robot=sim); on the real robot arrange it by hand and "
+                             f"use a random scenario")
+        testcase = load_testcase(str(scenario.testcase))
+    fill = objs["perception"].heightmap.fill
+    return Workcell(world.arm, world.gripper, world.camera, world.workspace, objs["primitives"],
+                    objs["workcell"], scene=getattr(world, "scene", None), testcase=testcase,
+                    n_objects=n_objects, seed=seed,
+                    heightmap_fn=functools.partial(heightmaps, fill=fill))
+
+
+def load_scenario(name: str) -> ScenarioConfig:
+    """A scenario of the ``scenario`` group by name (``random26``, ``novel/01``), validated."""
+    from importlib import resources
+
+    path = resources.files("pushgrasp.conf").joinpath("scenario", *f"{name}.yaml".split("/"))
+    if not path.is_file():
+        raise ValueError(f"unknown scenario {name!r}: no conf/scenario/{name}.yaml (choose one of "
+                         f"{sorted(available_scenarios())})")
+    node = OmegaConf.merge(OmegaConf.structured(ScenarioConfig),
+                           OmegaConf.create(path.read_text()))
+    return OmegaConf.to_object(node)
+
+
+def available_scenarios() -> list[str]:
+    """Names of every option of the ``scenario`` group."""
+    from importlib import resources
+
+    root = resources.files("pushgrasp.conf").joinpath("scenario")
+    out = []
+
+    def walk(node, prefix):
+        for child in node.iterdir():
+            if child.is_dir():
+                walk(child, f"{prefix}{child.name}/")
+            elif child.name.endswith(".yaml"):
+                out.append(prefix + child.name[:-5])
+
+    walk(root, "")
+    return sorted(out)

@@ -1,0 +1,256 @@
+"""``pushgrasp-eval``: the paper's evaluation protocol (section 3.4.7) for a trained checkpoint.
+
+    pushgrasp-eval checkpoint=runs/train/<run>                  # every scenario, 30 runs each
+    pushgrasp-eval checkpoint=<ckpt.pt> scenarios=[challenging/00,novel/02] runs=5
+    pushgrasp-eval checkpoint=<ckpt.pt> scenario=file scenario.testcase=my_case.txt video=true
+
+For each scenario, ``runs`` runs (VPG: 30) start from the scenario's arrangement (a test case, or
+a fresh seeded drop of random blocks per run) and act greedily (exploration off, no learning)
+until the clearance rule ends them (``learning.metrics.end_of_run``), or after ``max_actions``.
+A push succeeds when the heightmaps before and after differ (``perception.change``, eq. 45).
+
+Writes into the output directory: ``episodes.jsonl`` (one row per action, the log the metrics are
+computed from), ``report.md`` (Tables 2-4 layout, with the metric definitions), ``report.json``,
+``qmaps/*.png`` (Figs 11-12) and, with ``video=true``, ``video/<scenario>.mp4``.
+
+Where the issue was silent: the model preset is read from the checkpoint's training run
+(``config.yaml`` beside or above the checkpoint) unless ``model_from_checkpoint=false``; run
+``k`` of a scenario uses seed ``(seed, k)`` for its drop, so reruns are reproducible; a run cut by
+``max_actions`` counts as not completed.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from pushgrasp.apps.build import build_workcell, build_world, load_scenario, scenario_name
+from pushgrasp.apps.config import CONFIG_PATH, register, robot_backend, to_objects
+from pushgrasp.apps.report import (
+    qmap_image,
+    video_frame,
+    write_mp4,
+    write_png,
+    write_report,
+)
+from pushgrasp.learning.metrics import Step, end_of_run, scenario_metrics, summarize_run
+from pushgrasp.workcell import Action, Workcell
+
+register()
+
+
+@dataclass
+class Decision:
+    """A greedy choice and the Q maps behind it (each (36, H, W), or None if not computed)."""
+
+    action: Action
+    push_q: np.ndarray | None
+    grasp_q: np.ndarray | None
+
+
+Policy = Callable[[Any], Decision]
+
+
+def find_run_config(checkpoint: str) -> str | None:
+    """The ``config.yaml`` of the training run a checkpoint belongs to, if any."""
+    d = checkpoint if os.path.isdir(checkpoint) else os.path.dirname(os.path.abspath(checkpoint))
+    for _ in range(3):
+        cand = os.path.join(d, "config.yaml")
+        if os.path.isfile(cand):
+            return cand
+        d = os.path.dirname(d)
+    return None
+
+
+def safe_name(name: str) -> str:
+    return name.replace("/", "_").replace(os.sep, "_")
+
+
+class JsonlWriter:
+    """Append rows to a JSONL file, flushed after every row (a crash keeps what was written)."""
+
+    def __init__(self, path: str) -> None:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        self.path = path
+        self._f = open(path, "w")
+
+    def write(self, row: dict) -> None:
+        self._f.write(json.dumps(row) + "\n")
+        self._f.flush()
+
+    def close(self) -> None:
+        self._f.close()
+
+
+def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, Any, bool], bool],
+                n_objects_hint: int, max_failures: int, max_actions: int,
+                on_step: Callable[[dict, Any, Decision], None] | None = None
+                ) -> tuple[list[dict], int]:
+    """One run from the current (freshly reset) scene; returns (rows, number of objects)."""
+    left0 = workcell.objects_left()
+    n_objects = int(left0) if left0 is not None else int(n_objects_hint)
+    if n_objects < 1:
+        raise RuntimeError("the scenario left no object in the workspace after its reset; check "
+                           "the test case (every object must lie inside the workspace)")
+    hm = workcell.observe()
+    rows: list[dict] = []
+    steps: list[Step] = []
+    for k in range(max_actions):
+        decision = policy(hm)
+        out = workcell.execute(decision.action, hm)
+        hm_next = workcell.observe()
+        changed = bool(out.grasp_success) or change_fn(hm, hm_next, out.executed)
+        a = out.action
+        row = {"step": k, "n_objects": n_objects, "primitive": a.primitive,
+               "rotation": int(a.rotation), "row": int(a.row), "col": int(a.col),
+               "q_value": float(a.q_value), "position": [float(v) for v in out.position],
+               "theta": float(out.theta), "executed": bool(out.executed),
+               "grasp_success": bool(out.grasp_success), "change_detected": changed,
+               "objects_left": workcell.objects_left(), "reset": workcell.needs_reset(),
+               "fault": out.fault, "seconds": float(out.seconds)}
+        rows.append(row)
+        steps.append(Step.from_row(row))
+        if on_step is not None:
+            on_step(row, hm, decision)
+        if end_of_run(steps, n_objects, max_failures) is not None:
+            break
+        hm = hm_next
+    return rows, n_objects
+
+
+def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
+    """Run every scenario of ``cfg``, write the episode log and the report; return the paths."""
+    from pushgrasp.perception.change import change_detected
+
+    objs = to_objects(cfg, "perception")
+    change_cfg = objs["perception"].change
+
+    def change_fn(prev, cur, executed: bool) -> bool:
+        return executed and bool(change_detected(prev, cur, change_cfg))
+
+    if cfg.runs < 1 or cfg.max_actions < 1:
+        raise ValueError(f"runs and max_actions must be >= 1, got runs={cfg.runs}, "
+                         f"max_actions={cfg.max_actions}")
+    if cfg.scenario is not None:
+        scenarios = [to_objects(cfg, "scenario")["scenario"]]
+    else:
+        scenarios = [load_scenario(str(n)) for n in cfg.scenarios]
+    log = JsonlWriter(os.path.join(out_dir, "episodes.jsonl"))
+    metrics, per_run, images = {}, {}, []
+    world = build_world(cfg, int(cfg.seed))  # one world for every scenario (building costs s)
+    try:
+        for sc in scenarios:
+            name = scenario_name(sc)
+            cell = build_workcell(cfg, sc, int(cfg.seed), world=world)
+            results = _evaluate_scenario(cfg, cell, sc, name, policy, change_fn, out_dir, log,
+                                         images)
+            metrics[name] = scenario_metrics(results)
+            per_run[name] = [dict(run=i, **r.as_dict()) for i, r in enumerate(results)]
+    finally:
+        log.close()
+    meta = {"checkpoint": os.path.abspath(str(cfg.checkpoint)), "robot": robot_backend(cfg),
+            "model": str(OmegaConf.select(cfg, "model.name")), "runs_per_scenario": int(cfg.runs),
+            "seed": int(cfg.seed), "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "episode_log": "episodes.jsonl", "qmaps": [os.path.relpath(p, out_dir) for p in images]}
+    paths = write_report(out_dir, metrics, per_run, meta, int(cfg.max_failures),
+                         int(cfg.max_actions))
+    paths["episodes"] = log.path
+    return paths
+
+
+def _evaluate_scenario(cfg: DictConfig, cell: Workcell, sc: Any, name: str, policy: Policy,
+                       change_fn: Callable, out_dir: str, log: JsonlWriter,
+                       images: list[str]) -> list:
+    """``cfg.runs`` runs of one scenario; Q-map PNGs and the video come from run 0."""
+    results, frames = [], []
+    bar = _progress(cfg, int(cfg.runs), name)
+    for run in range(int(cfg.runs)):
+        cell.rng = np.random.default_rng([int(cfg.seed), run])
+        cell.reset()
+        record = run == 0 and (int(cfg.qmap_pngs) > 0 or bool(cfg.video))
+        saved = 0
+
+        def on_step(row, hm, decision):
+            nonlocal saved
+            if decision.grasp_q is None or decision.push_q is None:
+                return
+            img = qmap_image(hm.color, decision.push_q, decision.grasp_q, decision.action)
+            if saved < int(cfg.qmap_pngs):
+                p = os.path.join(out_dir, "qmaps", f"{safe_name(name)}_run00_step"
+                                 f"{row['step']:03d}_{row['primitive']}.png")
+                images.append(write_png(p, img))
+                saved += 1
+            if cfg.video:
+                frames.append(video_frame(cell.camera.read().color, img))
+
+        rows, n_obj = run_episode(cell, policy, change_fn, int(sc.n_objects),
+                                  int(cfg.max_failures), int(cfg.max_actions),
+                                  on_step if record else None)
+        for r in rows:
+            log.write({"scenario": name, "run": run, **r})
+        res = summarize_run([Step.from_row(r) for r in rows], n_obj, int(cfg.max_failures))
+        results.append(res)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(completed=sum(r.completed for r in results), actions=res.actions)
+    if bar is not None:
+        bar.close()
+    if frames:
+        write_mp4(os.path.join(out_dir, "video", f"{safe_name(name)}.mp4"), frames)
+    return results
+
+
+def _progress(cfg: DictConfig, total: int, name: str):
+    if not cfg.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"eval {name}", unit="run", file=sys.stderr)
+
+
+def merged_model_config(cfg: DictConfig) -> DictConfig:
+    """``cfg`` with the model section of the checkpoint's training run, when asked and found."""
+    if not cfg.model_from_checkpoint:
+        return cfg
+    run_cfg = find_run_config(str(cfg.checkpoint))
+    if run_cfg is None:
+        return cfg
+    trained = OmegaConf.load(run_cfg)
+    if "model" in trained:
+        cfg = cfg.copy()
+        OmegaConf.update(cfg, "model", trained.model, merge=False)
+    return cfg
+
+
+def run_eval(cfg: DictConfig, out_dir: str) -> dict[str, str]:
+    """Load the checkpoint's policy and evaluate it; return the written paths."""
+    from pushgrasp.apps.policy import greedy_policy
+
+    cfg = merged_model_config(cfg)
+    t0 = time.perf_counter()
+    policy = greedy_policy(cfg)
+    paths = evaluate(cfg, policy, out_dir)
+    print(f"[eval] {time.perf_counter() - t0:.0f} s; report: {os.path.abspath(paths['markdown'])}")
+    return paths
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="eval")
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    out_dir = str(cfg.output_dir) if cfg.output_dir else HydraConfig.get().runtime.output_dir
+    run_eval(cfg, out_dir)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""Every app config composes with each option of each group; bad overrides fail naming the key."""
+
+from importlib import resources
+
+import pytest
+from hydra import compose, initialize_config_module
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+from pushgrasp.apps.build import available_scenarios, load_scenario
+from pushgrasp.apps.config import (
+    CONFIG_MODULE,
+    ScenarioConfig,
+    ScenarioKind,
+    register,
+    robot_backend,
+    to_objects,
+)
+from pushgrasp.hal.real.config import RealConfig
+from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.learning.config import AblationConfig, ModelConfig
+from pushgrasp.workcell import WorkcellConfig
+
+register()
+
+APPS_WITH_GROUPS = {"train": ("robot", "model", "ablation", "scenario"),
+                    "eval": ("robot", "model", "scenario")}
+APP_OVERRIDES = {"eval": ["checkpoint=some.pt"]}
+
+
+def options(group: str) -> list[str]:
+    root = resources.files(CONFIG_MODULE).joinpath(group)
+    out = []
+
+    def walk(node, prefix):
+        for child in node.iterdir():
+            if child.is_dir():
+                walk(child, f"{prefix}{child.name}/")
+            elif child.name.endswith(".yaml"):
+                out.append(prefix + child.name[:-5])
+
+    walk(root, "")
+    return sorted(out)
+
+
+@pytest.fixture(scope="module")
+def hydra_ctx():
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        yield
+
+
+def _compose(app, overrides=()):
+    return compose(app, overrides=[*APP_OVERRIDES.get(app, []), *overrides])
+
+
+def test_groups_have_the_issue_options():
+    assert set(options("robot")) >= {"sim", "real"}
+    assert set(options("model")) >= {"paper", "light"}
+    assert set(options("ablation")) >= {"full", "grasp_only", "no_push_reward",
+                                        "sgd_no_momentum"}
+    assert set(options("scenario")) == {"train", "random26", "file", "challenging/00",
+                                        "challenging/01", "challenging/02", "novel/00",
+                                        "novel/01", "novel/02"}
+    assert available_scenarios() == options("scenario")
+
+
+@pytest.mark.parametrize("app", sorted(APPS_WITH_GROUPS))
+def test_every_group_option_composes(hydra_ctx, app):
+    for group in APPS_WITH_GROUPS[app]:
+        for option in options(group):
+            extra = ["scenario.testcase=/tmp/case.txt"] if option == "file" else []
+            cfg = _compose(app, [f"{group}={option}", *extra])
+            objs = to_objects(cfg, "robot", "model", "workcell", "perception", "primitives")
+            assert isinstance(objs["robot"], SimConfig if option != "real" else
+                              (RealConfig if group == "robot" else SimConfig))
+            assert robot_backend(cfg) == ("real" if option == "real" else "sim")
+            assert isinstance(objs["model"], ModelConfig)
+            assert isinstance(objs["workcell"], WorkcellConfig)
+            if group == "scenario":
+                sc = to_objects(cfg, "scenario")["scenario"]
+                assert isinstance(sc, ScenarioConfig) and sc.name == option
+            if group == "ablation":
+                ab = to_objects(cfg, "ablation")["ablation"]
+                assert isinstance(ab, AblationConfig) and ab.name == option
+
+
+def test_train_defaults_follow_the_paper(hydra_ctx):
+    cfg = _compose("train")
+    assert cfg.iterations == 3000 and cfg.trainer.iterations == 3000
+    assert cfg.model.trunk == "densenet121" and cfg.scenario.n_objects == 10
+    assert cfg.agent.gamma == 0.5 and cfg.agent.epsilon_start == 0.5
+    ev = _compose("eval")
+    assert ev.runs == 30 and ev.max_failures == 10 and ev.scenario is None
+    assert set(ev.scenarios) <= set(options("scenario"))
+    demo = compose("demo")
+    assert demo.iterations > 0
+    bench = compose("bench")
+    assert bench.suite == "all"
+
+
+@pytest.mark.parametrize("app,override,key", [
+    ("train", "iterations=many", "iterations"),
+    ("train", "not_a_key=1", "not_a_key"),
+    ("train", "robot.physics.timestep=fast", "robot.physics.timestep"),
+    ("train", "robot.no_such=1", "robot.no_such"),
+    ("train", "model.trunk_stride=x", "model.trunk_stride"),
+    ("train", "scenario.kind=shuffled", "scenario.kind"),
+    ("train", "workcell.push_finger_width=wide", "workcell.push_finger_width"),
+    ("train", "agent.gammma=0.9", "agent.gammma"),
+    ("eval", "runs=thirty", "runs"),
+    ("eval", "robot=real robot.physics.timestep=0.1", "robot.physics.timestep"),
+    ("train", "robot=mars", "robot"),
+])
+def test_bad_override_names_the_key(hydra_ctx, app, override, key):
+    with pytest.raises(ConfigCompositionException) as err:
+        _compose(app, override.split())
+    text = str(err.value) + " " + str(err.value.__cause__ or "")
+    assert key in text
+
+
+@pytest.mark.parametrize("override,key", [
+    ("robot.physics.timestep=1.0", "robot.physics.timestep"),
+    ("model.trunk=resnet", "model.trunk"),
+    ("agent.gamma=1.5", "agent.gamma"),
+])
+def test_bad_value_fails_at_start_up_naming_the_key(hydra_ctx, override, key):
+    cfg = _compose("train", [override])  # composes (right type), fails when validated
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        to_objects(cfg, "robot", "model", "agent")
+
+
+def test_scenarios_load_by_name():
+    s = load_scenario("challenging/01")
+    assert s.kind == ScenarioKind.testcase and s.testcase == "challenging/01"
+    assert load_scenario("random26").n_objects == 26
+    with pytest.raises(ValueError, match="unknown scenario"):
+        load_scenario("challenging/07")
+    with pytest.raises(ValueError, match="scenario.testcase"):
+        ScenarioConfig(name="x", kind=ScenarioKind.testcase)
+
+
+def test_configs_resolve(hydra_ctx):
+    cfg = _compose("train", ["model=light", "scenario=random26"])
+    OmegaConf.to_container(cfg, resolve=True)

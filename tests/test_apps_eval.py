@@ -1,0 +1,67 @@
+"""The evaluation loop applies the clearance rule over a workcell; checkpoint config lookup."""
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from pushgrasp.apps.eval import Decision, find_run_config, run_episode
+from pushgrasp.workcell import Action, Outcome
+
+
+class ScriptedCell:
+    """A workcell whose grasps succeed per a script; objects leave when grasped."""
+
+    def __init__(self, n, grasp_script):
+        self.n = n
+        self.script = list(grasp_script)
+        self.observed = 0
+
+    def objects_left(self):
+        return self.n
+
+    def observe(self):
+        self.observed += 1
+        return SimpleNamespace(height=np.full((4, 4), self.n, np.float32),
+                               color=np.zeros((4, 4, 3), np.uint8))
+
+    def execute(self, action, hm):
+        ok = action.primitive == "grasp" and self.script.pop(0)
+        self.n -= ok
+        return Outcome(action, (0.0, 0.0, 0.0), 0.0, True, ok, 0.01, None)
+
+    def needs_reset(self):
+        return "empty workspace" if self.n == 0 else None
+
+
+def grasp_policy(hm):
+    return Decision(Action("grasp", 0, 1, 1, 0.5), None, None)
+
+
+def no_change(prev, cur, executed):
+    return False
+
+
+def test_episode_clears():
+    cell = ScriptedCell(2, [False, True, False, True])
+    rows, n = run_episode(cell, grasp_policy, no_change, 0, 10, 100)
+    assert n == 2 and len(rows) == 4
+    assert rows[-1]["objects_left"] == 0 and rows[-1]["reset"] == "empty workspace"
+    assert [r["grasp_success"] for r in rows] == [False, True, False, True]
+    assert rows[1]["change_detected"]  # a successful grasp is a change (eq. 45 text)
+
+
+def test_episode_ends_after_more_than_ten_failures():
+    cell = ScriptedCell(3, [False] * 50)
+    rows, _ = run_episode(cell, grasp_policy, no_change, 0, 10, 100)
+    assert len(rows) == 11
+    rows, _ = run_episode(ScriptedCell(3, [False] * 50), grasp_policy, no_change, 0, 10, 5)
+    assert len(rows) == 5  # the action cap
+
+
+def test_find_run_config(tmp_path):
+    (tmp_path / "config.yaml").write_text("model: {name: light}\n")
+    (tmp_path / "checkpoints").mkdir()
+    ckpt = tmp_path / "checkpoints" / "last.pt"
+    ckpt.write_bytes(b"")
+    assert find_run_config(str(ckpt)) == str(tmp_path / "config.yaml")
+    assert find_run_config(str(tmp_path)) == str(tmp_path / "config.yaml")
