@@ -1,0 +1,191 @@
+"""``UR5Arm``: the :class:`~pushgrasp.hal.interfaces.Arm` of a real UR5 over RTDE + URScript.
+
+How a joint trajectory is sent (``execute``), chosen here:
+
+* ``execute_mode: servoj`` (default): the trajectory is sampled every ``1/servo_rate`` s
+  (125 Hz, the CB3 control rate) and sent as one generated URScript program of consecutive
+  ``servoj(q_i, 0, 0, dt, lookahead, gain)`` lines, so the controller tracks the exact timing
+  (quintic or Ruckig) planned by ``kinematics.trajectory``. One program, one TCP write: no
+  streaming loop on the PC side whose jitter could reach the robot.
+* ``execute_mode: movej``: waypoints every ``movej_waypoint_dt`` s sent as timed ``movej(q, t=..,
+  r=blend)`` lines; fewer lines, the path is followed approximately (blends cut corners).
+
+Before sending, every sample is checked by :class:`~pushgrasp.hal.real.safety.SafetyGuard`
+(joint limits, safe box for the tool points, speed caps) and the arm must stand within
+``safety.start_tolerance`` of the first sample. Completion is confirmed from the RTDE stream:
+every joint within ``joint_tolerance`` of the last sample and every speed under
+``still_velocity``, after the program has finished (or the nominal duration has passed);
+otherwise ``stopj`` is sent and :class:`HardwareTimeout` raised after ``duration +
+start_timeout + settle_timeout``. ``tcp_pose`` is computed from the measured joints with the
+package's D-H model, so it is the flange ``tool0`` whatever TCP is set on the pendant.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from pushgrasp.hal.interfaces import Arm, HardwareError, JointTrajectory, NotConnected
+from pushgrasp.hal.real import urscript as us
+from pushgrasp.hal.real.config import RealConfig
+from pushgrasp.hal.real.connection import URConnection
+from pushgrasp.kinematics import dh
+
+log = logging.getLogger(__name__)
+
+
+class UR5Arm(Arm):
+    """UR5 over RTDE (state) and the secondary interface (URScript)."""
+
+    def __init__(self, cfg: RealConfig | None = None, connection: URConnection | None = None):
+        self.cfg = cfg or RealConfig()
+        self.connection = connection or URConnection(self.cfg)
+        self._holding = False
+
+    # -- Device -------------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        if self._holding:
+            if not self.connection.healthy:
+                self.connection.reconnect()
+            return
+        self.connection.acquire()
+        self._holding = True
+
+    def disconnect(self) -> None:
+        if self._holding:
+            self._holding = False
+            self.connection.release()
+
+    @property
+    def is_connected(self) -> bool:
+        return self._holding and self.connection.healthy
+
+    def _require(self) -> None:
+        if not self._holding:
+            raise NotConnected("UR5Arm is not connected; call connect() or use it as a context "
+                               "manager")
+
+    # -- state --------------------------------------------------------------------------------
+
+    def joint_positions(self) -> np.ndarray:
+        self._require()
+        return np.array(self.connection.state()["actual_q"], dtype=np.float64)
+
+    def joint_velocities(self) -> np.ndarray:
+        self._require()
+        return np.array(self.connection.state()["actual_qd"], dtype=np.float64)
+
+    def tcp_pose(self) -> np.ndarray:
+        return dh.fk(self.joint_positions())
+
+    @property
+    def protective_stop(self) -> str | None:
+        """The latched stop reason, or None."""
+        return self.connection.guard.stopped
+
+    def clear_protective_stop(self) -> None:
+        """After the stop was cleared on the robot: check the state and release the latch."""
+        self._require()
+        self.connection.guard.clear(self.connection.state())
+
+    # -- motion -------------------------------------------------------------------------------
+
+    def sample(self, trajectory: JointTrajectory, dt: float) -> tuple[np.ndarray, ...]:
+        """(t, q, qd, qdd) of ``trajectory`` every ``dt`` s, last sample at its end."""
+        duration = float(trajectory.duration)
+        if not math.isfinite(duration) or duration < 0:
+            raise ValueError(f"trajectory duration must be finite and >= 0, got {duration}")
+        n = max(1, math.ceil(duration / dt - 1e-9))
+        t = np.linspace(0.0, duration, n + 1)
+        q, qd, qdd = (np.empty((n + 1, 6)) for _ in range(3))
+        for i, ti in enumerate(t):
+            q[i], qd[i], qdd[i] = (np.asarray(x, dtype=np.float64).reshape(6)
+                                   for x in trajectory.at(float(ti)))
+        return t, q, qd, qdd
+
+    def script_for(self, t: np.ndarray, q: np.ndarray) -> list[str]:
+        """URScript lines that track the samples ``(t, q)`` (see module docstring)."""
+        c = self.cfg
+        lines: list[str] = []
+        if c.execute_mode == "servoj":
+            for i in range(1, len(t)):
+                lines.append(us.servoj(q[i], t[i] - t[i - 1], c.servo_lookahead, c.servo_gain))
+        else:
+            step = max(1, int(round(c.movej_waypoint_dt / max(t[1] - t[0], 1e-9)))) \
+                if len(t) > 1 else 1
+            idx = list(range(step, len(t) - 1, step)) + [len(t) - 1]
+            prev = 0
+            for k, i in enumerate(idx):
+                blend = c.movej_blend if k < len(idx) - 1 else 0.0
+                lines.append(us.movej(q[i], a=c.safety.max_joint_acceleration,
+                                      v=c.safety.max_joint_velocity, t=t[i] - t[prev], r=blend))
+                prev = i
+        return lines
+
+    def execute(self, trajectory: JointTrajectory) -> None:
+        self._require()
+        conn = self.connection
+        conn.guard.require_clear()
+        dt = 1.0 / self.cfg.servo_rate
+        t, q, qd, qdd = self.sample(trajectory, dt)
+        conn.guard.check_samples(t, q, qd, qdd)
+        state = conn.state()
+        conn.guard.check_state(state)
+        q_now = np.asarray(state["actual_q"], dtype=np.float64)
+        gap = np.abs(q_now - q[0])
+        if gap.max() > self.cfg.safety.start_tolerance:
+            j = int(np.argmax(gap))
+            raise HardwareError(
+                f"trajectory starts {gap[j]:.3f} rad away from the arm on joint {j} (limit "
+                f"robot.safety.start_tolerance={self.cfg.safety.start_tolerance}); plan it from "
+                "arm.joint_positions()")
+        if float(t[-1]) < 0.5 * dt and np.abs(q_now - q[-1]).max() <= self.cfg.joint_tolerance:
+            return  # nothing to move
+        self._run(self.script_for(t, q), q[-1], float(t[-1]), "trajectory")
+
+    def _run(self, lines: list[str], goal: np.ndarray, nominal: float, what: str) -> None:
+        conn = self.connection
+        sent_at, token = conn.send_program(lines, "pushgrasp_motion")
+        if self.cfg.dry_run:
+            return
+        tol, still = self.cfg.joint_tolerance, self.cfg.still_velocity
+
+        def done(st, finished: bool) -> bool:
+            reached = np.abs(np.asarray(st["actual_q"]) - goal).max() <= tol
+            resting = np.abs(np.asarray(st["actual_qd"])).max() <= still
+            return bool(finished and reached and resting)
+
+        c = self.cfg
+        conn.wait_until(done, what, token, sent_at.seq,
+                        nominal + c.start_timeout + c.settle_timeout)
+
+    def movej(self, q: np.ndarray, v: float = 1.05, a: float = 1.4) -> None:
+        """Joint move with the controller's own trapezoidal profile (checked like ``execute``:
+        the straight joint-space line is sampled for the safe box)."""
+        self._require()
+        conn = self.connection
+        conn.guard.require_clear()
+        goal = np.asarray(q, dtype=np.float64).reshape(6)
+        start = self.joint_positions()
+        s = self.cfg.safety
+        if v > s.max_joint_velocity or a > s.max_joint_acceleration:
+            from pushgrasp.hal.real.safety import SpeedLimitExceeded
+            raise SpeedLimitExceeded(f"movej v={v}, a={a} over the caps "
+                                     f"({s.max_joint_velocity}, {s.max_joint_acceleration})")
+        u = np.linspace(0.0, 1.0, 51)
+        path = start + u[:, None] * (goal - start)
+        dist = float(np.abs(goal - start).max())
+        nominal = dist / v + v / a if dist > 0 else 0.0
+        conn.guard.check_samples(u * max(nominal, 1e-3), path)
+        self._run([us.movej(goal, a=a, v=v)], goal, nominal, "movej")
+
+    def stop(self) -> None:
+        """``stopj`` now (not sent while a protective stop is latched: the arm is stopped)."""
+        self._require()
+        if self.connection.guard.stopped is not None:
+            return
+        self.connection.script.send(
+            us.program([us.stopj(self.cfg.stop_deceleration)], "pushgrasp_stop"))

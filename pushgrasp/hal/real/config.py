@@ -1,0 +1,145 @@
+"""Configuration of the real cell (hydra group ``robot=real``, ``conf/robot/real.yaml``).
+
+The dataclasses mirror ``pushgrasp/conf/robot/real.yaml`` field for field. Choices where the
+issue was silent:
+
+- ``rtde_frequency`` 125 Hz (the CB3 maximum; an e-Series streams 500 Hz).
+- Trajectories are sent as one generated URScript program of ``servoj`` lines at
+  ``servo_rate`` (125 Hz by default; ``execute_mode: movej`` sends blended ``movej`` waypoints).
+- Speed caps default to the UR5 joint limit (pi rad/s) with acceleration 4 rad/s^2 and TCP speed
+  1.0 m/s; lower them on a real cell while trying things out.
+- The safe box bounds ``tool0`` and the RG2 fingertip point (``tool_points``, tool0 frame) in
+  the base frame; the default keeps the tool above the table (z >= -0.01 m) within reach.
+- The RG2 width in ``tool_io`` mode is read from ``tool_analog_input0`` (the tool's first analog
+  input, which UR's old IO numbering, and VPG, call "analog input 2") and mapped linearly from
+  volts to metres; in ``urcap`` mode each script writes ``rg_get_width()`` (mm) to an output
+  float register that is read back over RTDE.
+- Every program ends with ``write_output_integer_register(done_register, token)``: the RTDE
+  stream then says unambiguously that this program ran to its end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+GRIPPER_MODES = ("urcap", "tool_io")
+EXECUTE_MODES = ("servoj", "movej")
+
+
+@dataclass
+class SafeBoxConfig:
+    """Axis-aligned box in the base frame (m) that every tool point must stay inside."""
+
+    x_min: float = -0.90
+    x_max: float = 0.10
+    y_min: float = -0.60
+    y_max: float = 0.60
+    z_min: float = -0.01
+    z_max: float = 0.90
+
+
+@dataclass
+class SafetyConfig:
+    safe_box: SafeBoxConfig = field(default_factory=SafeBoxConfig)
+    #: Points in the tool0 frame (m) checked against the safe box: the flange and the RG2
+    #: fingertips (about 0.195 m out along tool z).
+    tool_points: list[list[float]] = field(
+        default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.195]]
+    )
+    max_joint_velocity: float = 3.14159  # rad/s, per joint
+    max_joint_acceleration: float = 4.0  # rad/s^2, per joint
+    max_tcp_velocity: float = 1.0  # m/s, of any tool point
+    #: Largest allowed gap (rad) between the measured joints and a trajectory's first sample.
+    start_tolerance: float = 0.05
+
+
+@dataclass
+class GripperConfig:
+    mode: str = "tool_io"  # "urcap" (rg_grip script call) or "tool_io" (tool digital output)
+    force: float = 20.0  # N, default closing force (urcap mode; tool_io uses the preset force)
+    closed_width: float = 0.005  # m; widths above this after closing mean an object is held
+    timeout: float = 3.0  # s, for one open/close to finish
+    settle_time: float = 0.15  # s the width must stay unchanged to count as finished
+    settle_tolerance: float = 0.0005  # m
+    tool_output: int = 0  # tool digital output that closes the RG2 (tool_io)
+    close_level: bool = True  # output level that closes (tool_io)
+    width_field: str = "tool_analog_input0"  # RTDE field carrying the width voltage (tool_io)
+    volts_closed: float = 0.0  # analog voltage at width 0 (tool_io)
+    volts_open: float = 3.7  # analog voltage at max_width (tool_io)
+    max_width: float = 0.110  # m, RG2 stroke
+    urcap_width_register: int = 23  # output float register written with the width (urcap)
+    urcap_width_expression: str = "rg_get_width()"  # URScript giving the width in mm (urcap)
+
+
+@dataclass
+class CameraConfig:
+    serial: str = ""  # RealSense serial number; "" = the only connected camera
+    width: int = 640
+    height: int = 480
+    fps: int = 30
+    pose_file: str = "camera_pose.txt"  # T_base_cam written by pushgrasp-calibrate
+    warmup_frames: int = 30  # frames dropped after start so auto-exposure settles
+    timeout_ms: int = 2000  # wait for one frame
+    max_depth: float = 2.0  # m; farther depth readings become 0 (unknown)
+
+
+@dataclass
+class RealConfig:
+    host: str = "192.168.1.100"
+    rtde_port: int = 30004
+    script_port: int = 30002  # secondary interface (URScript text)
+    rtde_frequency: float = 125.0  # Hz
+    connect_timeout: float = 2.0  # s
+    reply_timeout: float = 1.0  # s, for every RTDE request
+    state_timeout: float = 0.5  # s without a fresh state -> HardwareTimeout
+    execute_mode: str = "servoj"  # "servoj" | "movej"
+    servo_rate: float = 125.0  # Hz, servoj sample rate
+    servo_lookahead: float = 0.1  # s, servoj lookahead_time (0.03-0.2)
+    servo_gain: float = 300.0  # servoj gain (100-2000)
+    movej_waypoint_dt: float = 0.1  # s between movej waypoints (execute_mode=movej)
+    movej_blend: float = 0.01  # m, blend radius between movej waypoints
+    joint_tolerance: float = 0.01  # rad; target reached when every joint is this close
+    still_velocity: float = 0.02  # rad/s; joints still when every |qd| is below this
+    start_timeout: float = 2.0  # s for the controller to start a program
+    settle_timeout: float = 2.0  # s after the nominal duration before a motion times out
+    stop_deceleration: float = 3.0  # rad/s^2 for stopj
+    #: Output integer register each program sets to a fresh token as its last statement, so
+    #: completion is seen in the RTDE stream (a program that stops without it was aborted).
+    done_register: int = 23
+    dry_run: bool = False  # log the URScript instead of sending it
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+def validate(cfg: RealConfig) -> None:
+    """Raise ``ValueError`` naming the first bad value and its allowed range."""
+
+    def need(ok: bool, what: str) -> None:
+        if not ok:
+            raise ValueError(f"robot config: {what}")
+
+    need(cfg.execute_mode in EXECUTE_MODES,
+         f"execute_mode={cfg.execute_mode!r}; choose one of {EXECUTE_MODES}")
+    g = cfg.gripper
+    if isinstance(g, GripperConfig):
+        need(g.mode in GRIPPER_MODES, f"gripper.mode={g.mode!r}; choose one of {GRIPPER_MODES}")
+        need(g.volts_open != g.volts_closed, "gripper.volts_open must differ from volts_closed")
+        need(0 <= g.closed_width < g.max_width, "gripper.closed_width must be in [0, max_width)")
+    for name in ("rtde_frequency", "servo_rate", "reply_timeout", "state_timeout",
+                 "connect_timeout", "joint_tolerance", "still_velocity", "stop_deceleration"):
+        need(getattr(cfg, name) > 0, f"{name} must be > 0, got {getattr(cfg, name)}")
+    need(0.03 <= cfg.servo_lookahead <= 0.2,
+         f"servo_lookahead={cfg.servo_lookahead} s outside URScript's [0.03, 0.2]")
+    need(100 <= cfg.servo_gain <= 2000, f"servo_gain={cfg.servo_gain} outside [100, 2000]")
+    s = cfg.safety
+    if isinstance(s, SafetyConfig):
+        b = s.safe_box
+        need(b.x_max > b.x_min and b.y_max > b.y_min and b.z_max > b.z_min,
+             f"safety.safe_box is empty: {b}")
+        for name in ("max_joint_velocity", "max_joint_acceleration", "max_tcp_velocity"):
+            need(getattr(s, name) > 0, f"safety.{name} must be > 0")
+        need(all(len(p) == 3 for p in s.tool_points), "safety.tool_points must be [x, y, z] each")
