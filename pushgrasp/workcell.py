@@ -242,7 +242,11 @@ class Workcell:
             return RESET_FAULT
         if self.scene is not None:
             left = self.objects_left()
-            if self._expected is not None and left < self._expected:
+            objects_out = getattr(self.scene, "objects_out", None)
+            if callable(objects_out):  # the scene names objects off the workspace or table
+                if objects_out():
+                    return RESET_OUT
+            elif self._expected is not None and left < self._expected:
                 return RESET_OUT
             return RESET_EMPTY if left == 0 else None
         if self._last is None:

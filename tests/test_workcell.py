@@ -168,6 +168,16 @@ def test_sim_object_pushed_out_needs_reset():
     assert cell.needs_reset() == RESET_OUT
 
 
+def test_sim_scene_naming_objects_out():
+    scene = FakeScene()
+    scene.objects_out = lambda: ["block_3"]
+    cell, _ = make_cell(scene=scene)
+    cell.reset(3)
+    assert cell.needs_reset() == RESET_OUT
+    scene.objects_out = lambda: []
+    assert cell.needs_reset() is None
+
+
 def test_sim_fault_is_recovered_and_reported():
     scene = FakeScene()
     cell, _ = make_cell(scene=scene)
