@@ -6,8 +6,10 @@ issue was silent:
 - ``rtde_frequency`` 125 Hz (the CB3 maximum; an e-Series streams 500 Hz).
 - Trajectories are sent as one generated URScript program of ``servoj`` lines at
   ``servo_rate`` (125 Hz by default; ``execute_mode: movej`` sends blended ``movej`` waypoints).
-- Speed caps default to the UR5 joint limit (pi rad/s) with acceleration 4 rad/s^2 and TCP speed
-  1.0 m/s; lower them on a real cell while trying things out.
+- Speed caps default to the UR5 joint limit (pi rad/s), 15 rad/s^2 and a tool-point speed of
+  2.5 m/s: just above what ``control`` plans with its defaults (pi rad/s, 8 rad/s^2 jerk-limited
+  free moves; 0.5 m/s quintic lines), so the caps catch mistakes, not normal motion. Lower them
+  (and the primitives' speeds) on a real cell while trying things out.
 - The safe box bounds ``tool0`` and the RG2 fingertip point (``tool_points``, tool0 frame) in
   the base frame; the default keeps the tool above the table (z >= -0.01 m) within reach.
 - The RG2 width in ``tool_io`` mode is read from ``tool_analog_input0`` (the tool's first analog
@@ -39,16 +41,30 @@ class SafeBoxConfig:
 
 
 @dataclass
+class WorkspaceConfig:
+    """The tabletop workspace in the robot base frame (fields of ``pushgrasp.workspace.
+    Workspace``; default: the same box as the simulation)."""
+
+    x_min: float = -0.724
+    x_max: float = -0.276
+    y_min: float = -0.224
+    y_max: float = 0.224
+    z_table: float = 0.0
+    z_max: float = 0.30
+    resolution: float = 0.002
+
+
+@dataclass
 class SafetyConfig:
     safe_box: SafeBoxConfig = field(default_factory=SafeBoxConfig)
     #: Points in the tool0 frame (m) checked against the safe box: the flange and the RG2
-    #: fingertips (about 0.195 m out along tool z).
+    #: fingertip ends (0.20 m out along tool z, as ``primitives.tcp_offset``).
     tool_points: list[list[float]] = field(
-        default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.195]]
+        default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.20]]
     )
-    max_joint_velocity: float = 3.14159  # rad/s, per joint
-    max_joint_acceleration: float = 4.0  # rad/s^2, per joint
-    max_tcp_velocity: float = 1.0  # m/s, of any tool point
+    max_joint_velocity: float = 3.15  # rad/s, per joint (UR5 limit pi, plus rounding)
+    max_joint_acceleration: float = 15.0  # rad/s^2, per joint
+    max_tcp_velocity: float = 2.5  # m/s, of any tool point
     #: Largest allowed gap (rad) between the measured joints and a trajectory's first sample.
     start_tolerance: float = 0.05
 
@@ -85,6 +101,9 @@ class CameraConfig:
 
 @dataclass
 class RealConfig:
+    """Everything the real cell needs; hydra group ``robot=real``."""
+
+    backend: str = "real"
     host: str = "192.168.1.100"
     rtde_port: int = 30004
     script_port: int = 30002  # secondary interface (URScript text)
@@ -107,6 +126,7 @@ class RealConfig:
     #: completion is seen in the RTDE stream (a program that stops without it was aborted).
     done_register: int = 23
     dry_run: bool = False  # log the URScript instead of sending it
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     gripper: GripperConfig = field(default_factory=GripperConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -115,20 +135,40 @@ class RealConfig:
         validate(self)
 
 
+def _as(cls, value):
+    """Accept a dataclass instance or a mapping (e.g. an OmegaConf node) for a sub-config."""
+    if isinstance(value, cls):
+        return value
+    if hasattr(value, "items"):
+        return cls(**dict(value.items()))
+    raise TypeError(f"robot config: expected {cls.__name__} or a mapping, got "
+                    f"{type(value).__name__}")
+
+
 def validate(cfg: RealConfig) -> None:
     """Raise ``ValueError`` naming the first bad value and its allowed range."""
 
     def need(ok: bool, what: str) -> None:
         if not ok:
-            raise ValueError(f"robot config: {what}")
+            raise ValueError(f"robot.{what}")
 
+    cfg.workspace = _as(WorkspaceConfig, cfg.workspace)
+    cfg.safety = _as(SafetyConfig, cfg.safety)
+    if not isinstance(cfg.safety.safe_box, SafeBoxConfig):
+        cfg.safety.safe_box = _as(SafeBoxConfig, cfg.safety.safe_box)
+    cfg.gripper = _as(GripperConfig, cfg.gripper)
+    cfg.camera = _as(CameraConfig, cfg.camera)
+    need(cfg.backend == "real", f"backend={cfg.backend!r}; the real cell's config says 'real'")
     need(cfg.execute_mode in EXECUTE_MODES,
          f"execute_mode={cfg.execute_mode!r}; choose one of {EXECUTE_MODES}")
     g = cfg.gripper
-    if isinstance(g, GripperConfig):
-        need(g.mode in GRIPPER_MODES, f"gripper.mode={g.mode!r}; choose one of {GRIPPER_MODES}")
-        need(g.volts_open != g.volts_closed, "gripper.volts_open must differ from volts_closed")
-        need(0 <= g.closed_width < g.max_width, "gripper.closed_width must be in [0, max_width)")
+    need(g.mode in GRIPPER_MODES, f"gripper.mode={g.mode!r}; choose one of {GRIPPER_MODES}")
+    need(g.volts_open != g.volts_closed, "gripper.volts_open must differ from volts_closed")
+    need(0 <= g.closed_width < g.max_width, "gripper.closed_width must be in [0, max_width)")
+    need(g.tool_output in (0, 1), f"gripper.tool_output={g.tool_output}; the UR tool has 0, 1")
+    need(0 <= g.urcap_width_register <= 23 and 0 <= cfg.done_register <= 23,
+         "gripper.urcap_width_register and done_register must be general-purpose output "
+         "registers 0..23")
     for name in ("rtde_frequency", "servo_rate", "reply_timeout", "state_timeout",
                  "connect_timeout", "joint_tolerance", "still_velocity", "stop_deceleration"):
         need(getattr(cfg, name) > 0, f"{name} must be > 0, got {getattr(cfg, name)}")
@@ -136,10 +176,11 @@ def validate(cfg: RealConfig) -> None:
          f"servo_lookahead={cfg.servo_lookahead} s outside URScript's [0.03, 0.2]")
     need(100 <= cfg.servo_gain <= 2000, f"servo_gain={cfg.servo_gain} outside [100, 2000]")
     s = cfg.safety
-    if isinstance(s, SafetyConfig):
-        b = s.safe_box
-        need(b.x_max > b.x_min and b.y_max > b.y_min and b.z_max > b.z_min,
-             f"safety.safe_box is empty: {b}")
-        for name in ("max_joint_velocity", "max_joint_acceleration", "max_tcp_velocity"):
-            need(getattr(s, name) > 0, f"safety.{name} must be > 0")
-        need(all(len(p) == 3 for p in s.tool_points), "safety.tool_points must be [x, y, z] each")
+    b = s.safe_box
+    need(b.x_max > b.x_min and b.y_max > b.y_min and b.z_max > b.z_min,
+         f"safety.safe_box is empty: {b}")
+    for name in ("max_joint_velocity", "max_joint_acceleration", "max_tcp_velocity",
+                 "start_tolerance"):
+        need(getattr(s, name) > 0, f"safety.{name} must be > 0")
+    need(len(s.tool_points) > 0 and all(len(p) == 3 for p in s.tool_points),
+         "safety.tool_points must be a non-empty list of [x, y, z] (m, tool0 frame)")

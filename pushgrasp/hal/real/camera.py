@@ -1,0 +1,204 @@
+"""``RealSenseCamera``: an Intel RealSense D435 as a :class:`~pushgrasp.hal.interfaces.Camera`.
+
+``pyrealsense2`` is the optional extra ``real`` (``pip install 'pushgrasp[real]'``) and is
+imported only in :meth:`RealSenseCamera.connect`. Colour (RGB8) and depth (Z16) streams at the
+configured size and rate; depth is aligned to colour (``rs.align``), so one set of intrinsics,
+read from the device's colour stream profile, serves both; the depth scale (m per unit) is read
+from the device's depth sensor. The first ``warmup_frames`` frames are dropped so auto-exposure
+settles. Depth readings of 0 (no return) or beyond ``max_depth`` become 0 ("unknown", as
+``RGBDFrame`` documents).
+
+The camera pose ``T_base_cam`` comes from ``camera.pose_file``, written by
+``pushgrasp-calibrate``: a 4x4 matrix as text (whitespace separated, VPG's ``camera_pose.txt``
+format), ``.npy``, or ``.json`` (``{"T_base_cam": [[...], ...]}`` or a bare 4x4 list).
+The D435's colour stream is treated as undistorted (its Brown-Conrady coefficients are zero on
+the stock firmware); intrinsics are the device's ``fx, fy, ppx, ppy``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import time
+from types import ModuleType
+
+import numpy as np
+
+from pushgrasp.hal.interfaces import (
+    Camera,
+    CameraIntrinsics,
+    HardwareError,
+    HardwareTimeout,
+    NotConnected,
+    RGBDFrame,
+)
+from pushgrasp.hal.real.config import CameraConfig
+
+INSTALL_HINT = "pip install 'pushgrasp[real]'"
+
+
+def import_realsense() -> ModuleType:
+    """The ``pyrealsense2`` module, or a :class:`HardwareError` saying how to install it."""
+    try:
+        return importlib.import_module("pyrealsense2")
+    except ImportError as exc:
+        raise HardwareError(
+            f"the RealSense camera needs pyrealsense2, which is not installed ({exc}): "
+            f"{INSTALL_HINT}"
+        ) from None
+
+
+def load_camera_pose(path: str) -> np.ndarray:
+    """Read ``T_base_cam`` (4x4) from ``path``; raises ``ValueError``/``FileNotFoundError``
+    naming the file and the fix."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(
+            f"camera pose file {path!r} not found: run pushgrasp-calibrate, or set "
+            "robot.camera.pose_file")
+    try:
+        if path.endswith(".npy"):
+            T = np.load(path)
+        elif path.endswith(".json"):
+            with open(path) as f:
+                data = json.load(f)
+            T = np.asarray(data["T_base_cam"] if isinstance(data, dict) else data, dtype=float)
+        else:
+            T = np.loadtxt(path, dtype=np.float64)
+    except (ValueError, KeyError, OSError) as exc:
+        raise ValueError(f"camera pose file {path!r} is not a 4x4 matrix: {exc}") from None
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise ValueError(f"camera pose file {path!r} must hold a finite 4x4 matrix, got shape "
+                         f"{T.shape}")
+    R = T[:3, :3]
+    if not (np.allclose(R @ R.T, np.eye(3), atol=1e-4) and np.isclose(np.linalg.det(R), 1.0,
+                                                                       atol=1e-4)
+            and np.allclose(T[3], [0, 0, 0, 1])):
+        raise ValueError(f"camera pose file {path!r} is not a rigid transform (rotation not "
+                         "orthonormal or last row not [0 0 0 1]); recalibrate")
+    return T
+
+
+def frames_to_rgbd(color: np.ndarray, depth_raw: np.ndarray, depth_scale: float,
+                   intrinsics: CameraIntrinsics, T_base_cam: np.ndarray, timestamp: float = 0.0,
+                   max_depth: float = float("inf"), meta: dict | None = None) -> RGBDFrame:
+    """Raw aligned frames (RGB8 (H, W, 3) and Z16 (H, W)) -> :class:`RGBDFrame` (depth in m,
+    0 where unknown or beyond ``max_depth``)."""
+    color = np.ascontiguousarray(color, dtype=np.uint8)
+    depth_raw = np.asarray(depth_raw)
+    if depth_raw.ndim != 2:
+        raise HardwareError(f"depth frame must be 2-D, got shape {depth_raw.shape}")
+    if not depth_scale > 0:
+        raise HardwareError(f"depth scale must be > 0 m/unit, got {depth_scale}")
+    depth = depth_raw.astype(np.float32) * np.float32(depth_scale)
+    depth[(depth > max_depth) | ~np.isfinite(depth)] = 0.0
+    return RGBDFrame(color=color, depth=depth, intrinsics=intrinsics,
+                     T_base_cam=np.asarray(T_base_cam, dtype=np.float64), timestamp=timestamp,
+                     meta=dict(meta or {}))
+
+
+class RealSenseCamera(Camera):
+    """D435 through pyrealsense2 (see module docstring).
+
+    ``T_base_cam`` overrides ``cfg.pose_file`` (e.g. while calibrating: identity).
+    """
+
+    def __init__(self, cfg: CameraConfig | None = None, T_base_cam: np.ndarray | None = None,
+                 rs: ModuleType | None = None) -> None:
+        self.cfg = cfg or CameraConfig()
+        self._T = None if T_base_cam is None else np.asarray(T_base_cam, dtype=np.float64)
+        self._rs = rs
+        self._pipeline = None
+        self._align = None
+        self._intrinsics: CameraIntrinsics | None = None
+        self.depth_scale: float | None = None
+        self.serial: str | None = None
+
+    def connect(self) -> None:
+        if self._pipeline is not None:
+            return
+        rs = self._rs or import_realsense()
+        c = self.cfg
+        if self._T is None:
+            self._T = load_camera_pose(c.pose_file)
+        devices = list(rs.context().query_devices())
+        serials = [d.get_info(rs.camera_info.serial_number) for d in devices]
+        if not serials:
+            raise HardwareError("no RealSense camera found: plug the D435 into a USB 3 port "
+                                "(check with realsense-viewer)")
+        if c.serial and c.serial not in serials:
+            raise HardwareError(f"RealSense camera {c.serial!r} not found; connected: "
+                                f"{', '.join(serials)} (robot.camera.serial)")
+        config = rs.config()
+        if c.serial:
+            config.enable_device(c.serial)
+        config.enable_stream(rs.stream.depth, c.width, c.height, rs.format.z16, c.fps)
+        config.enable_stream(rs.stream.color, c.width, c.height, rs.format.rgb8, c.fps)
+        pipeline = rs.pipeline()
+        try:
+            profile = pipeline.start(config)
+        except RuntimeError as exc:
+            raise HardwareError(f"cannot start the RealSense streams {c.width}x{c.height} @ "
+                                f"{c.fps} fps: {exc}") from None
+        try:
+            self.depth_scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
+            vsp = profile.get_stream(rs.stream.color).as_video_stream_profile()
+            i = vsp.get_intrinsics()
+            self._intrinsics = CameraIntrinsics(int(i.width), int(i.height), float(i.fx),
+                                                float(i.fy), float(i.ppx), float(i.ppy))
+            self.serial = profile.get_device().get_info(rs.camera_info.serial_number)
+            self._align = rs.align(rs.stream.color)
+            self._pipeline = pipeline
+            for _ in range(max(0, c.warmup_frames)):
+                self._wait()
+        except BaseException:
+            self._pipeline = None
+            pipeline.stop()
+            raise
+
+    def disconnect(self) -> None:
+        pipeline, self._pipeline = self._pipeline, None
+        if pipeline is not None:
+            try:
+                pipeline.stop()
+            except RuntimeError:
+                pass
+
+    @property
+    def is_connected(self) -> bool:
+        return self._pipeline is not None
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        if self._intrinsics is None:
+            raise NotConnected("RealSenseCamera: intrinsics are read from the device; call "
+                               "connect() first")
+        return self._intrinsics
+
+    @property
+    def pose(self) -> np.ndarray:
+        if self._T is None:
+            self._T = load_camera_pose(self.cfg.pose_file)
+        return self._T.copy()
+
+    def _wait(self):
+        try:
+            return self._pipeline.wait_for_frames(int(self.cfg.timeout_ms))
+        except RuntimeError as exc:
+            raise HardwareTimeout(f"RealSense: no frame within {self.cfg.timeout_ms} ms ({exc})"
+                                  "; check the USB connection") from None
+
+    def read(self) -> RGBDFrame:
+        if self._pipeline is None:
+            raise NotConnected("RealSenseCamera is not connected; call connect() first")
+        frames = self._align.process(self._wait())
+        depth, color = frames.get_depth_frame(), frames.get_color_frame()
+        if not depth or not color:
+            raise HardwareTimeout("RealSense: incomplete frame set (no depth or colour)")
+        return frames_to_rgbd(
+            np.asanyarray(color.get_data()), np.asanyarray(depth.get_data()),
+            self.depth_scale, self.intrinsics, self._T, timestamp=time.time(),
+            max_depth=self.cfg.max_depth,
+            meta={"serial": self.serial, "frame_number": int(color.get_frame_number())},
+        )
