@@ -123,3 +123,56 @@ def true_heightmap(workspace: Workspace, boxes: list[Box]) -> np.ndarray:
         top = box.center[2] + box.size[2] / 2 - workspace.z_table
         height[inside] = np.maximum(height[inside], top)
     return height.astype(np.float32)
+
+
+def render_board(
+    intrinsics: CameraIntrinsics,
+    T_cam_board: np.ndarray,
+    inner_corners: tuple[int, int],
+    square_size: float,
+    margin: float,
+    background_depth: float = 1.5,
+    supersample: int = 3,
+) -> RGBDFrame:
+    """An exact frame of a flat checkerboard (``T_cam_board``: board frame in the OpenCV camera
+    frame; board centre at its origin, face normal +z towards the camera) in front of a grey
+    wall at ``background_depth``. Colour is supersampled; depth is the plane's, per pixel
+    centre. The frame's ``T_base_cam`` is the identity (base = camera)."""
+    T = check_pose(T_cam_board, "T_cam_board")
+    cols, rows = inner_corners
+    half_w = (cols + 1) * square_size / 2 + margin
+    half_h = (rows + 1) * square_size / 2 + margin
+    n_b = T[:3, 2]
+    o_b = T[:3, 3]
+
+    def hit(u: np.ndarray, v: np.ndarray):
+        d = np.stack([(u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy,
+                      np.ones_like(u)], axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (o_b @ n_b) / (d @ n_b)
+        p = d * s[..., None] - o_b
+        x, y = p @ T[:3, 0], p @ T[:3, 1]
+        on = (s > 0) & (np.abs(x) <= half_w) & (np.abs(y) <= half_h)
+        ix = np.floor(x / square_size + (cols + 1) / 2).astype(int)
+        iy = np.floor(y / square_size + (rows + 1) / 2).astype(int)
+        in_squares = (ix >= 0) & (ix <= cols) & (iy >= 0) & (iy <= rows)
+        black = in_squares & ((ix + iy) % 2 == 0)
+        value = np.where(on, np.where(black, 15.0, 235.0), 110.0)
+        return value, np.where(on, s, background_depth)
+
+    h, w = intrinsics.height, intrinsics.width
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    acc = np.zeros((h, w))
+    k = int(supersample)
+    for i in range(k):
+        for j in range(k):
+            value, _ = hit(u + (i + 0.5) / k - 0.5, v + (j + 0.5) / k - 0.5)
+            acc += value
+    _, depth = hit(u, v)
+    gray = np.clip(np.round(acc / (k * k)), 0, 255).astype(np.uint8)
+    return RGBDFrame(
+        color=np.repeat(gray[..., None], 3, axis=2),
+        depth=depth.astype(np.float32),
+        intrinsics=intrinsics,
+        T_base_cam=np.eye(4),
+    )
