@@ -1,0 +1,351 @@
+"""The simulated UR5, RG2 and D435 behind ``pushgrasp.hal.interfaces``.
+
+All three act on one ``SimWorld``; motion is simulated by stepping the world's physics, so a
+``SimArm.execute`` returns after the simulated motion is done (much faster than real time).
+
+Arm control (chosen by measured tracking error, see ``ArmConfig.controller``): computed torque at
+the physics rate, tau = M(q) (qdd_d + Kp (q_d - q) + Kd (qd_d - qd)) + C(q, qd) qd + G(q) + f_v qd,
+i.e. the inverse dynamics of eq. 29 as feed-forward plus a PD loop on the tracking error, with the
+simulator's own M, C, G (same URDF as Pinocchio's, plus the gripper and the rotor armature) and
+torques clipped to the UR5's joint torque limits. The PD-plus-gravity alternative
+(``controller="pd_gravcomp"``) is kept for comparison.
+
+Devices are connected when the world is built (a simulator has nothing to open); ``disconnect()``
+makes further use raise ``NotConnected`` as on the real cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from pushgrasp.hal.interfaces import (
+    Arm,
+    Camera,
+    CameraIntrinsics,
+    Gripper,
+    HardwareError,
+    HardwareTimeout,
+    JointTrajectory,
+    NotConnected,
+    OutOfWorkspace,
+    RGBDFrame,
+)
+from pushgrasp.hal.sim.world import ARM_JOINTS, CAMERA_NAME
+
+if TYPE_CHECKING:
+    from pushgrasp.hal.sim.world import SimWorld
+
+
+class SimulationFault(HardwareError):
+    """The physics diverged (NaN state, exploding velocity); ``world.scene.recover()`` fixes it."""
+
+
+@dataclass(frozen=True)
+class TrackingReport:
+    """How well the last ``SimArm.execute`` followed its trajectory.
+
+    ``max_joint_error``: max over time and joints of |q - q_d| (rad) while the trajectory ran;
+    ``max_tcp_error``: max distance (m) between the fingertip centre at q and at q_d (first order,
+    |J_tcp (q_d - q)|); ``final_joint_error``: |q - q_end| max after settling; ``duration``: the
+    trajectory's duration (s); ``settle_time``: simulated time spent settling afterwards (s).
+    """
+
+    max_joint_error: float
+    max_tcp_error: float
+    final_joint_error: float
+    duration: float
+    settle_time: float
+    steps: int
+
+
+class _SimDevice:
+    def __init__(self, world: SimWorld) -> None:
+        self._world = world
+        self._connected = True
+
+    def connect(self) -> None:
+        self._connected = True
+
+    def disconnect(self) -> None:
+        self._connected = False
+
+    @property
+    def is_connected(self) -> bool:
+        return self._connected
+
+    def _require(self) -> None:
+        if not self._connected:
+            raise NotConnected(f"{type(self).__name__} is disconnected; call connect() first")
+
+
+def _samples(trajectory: JointTrajectory, duration: float, dt: float, n: int
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, qd, qdd) at t_k = min(k dt, duration), k = 0..n, each (n + 1, 6)."""
+    sample = getattr(trajectory, "sample", None)
+    if callable(sample):  # kinematics.trajectory.Trajectory: vectorised, same grid
+        t, q, qd, qdd = sample(dt)
+        if len(t) == n + 1 and np.shape(q) == (n + 1, 6):
+            return np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)
+    out = np.empty((3, n + 1, 6))
+    for k in range(n + 1):
+        out[:, k] = trajectory.at(min(k * dt, duration))
+    return out[0], out[1], out[2]
+
+
+class SimArm(_SimDevice, Arm):
+    """The UR5 in MuJoCo, tracking joint trajectories with computed-torque control."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__(world)
+        self.last_tracking: TrackingReport | None = None
+
+    # -- state ----------------------------------------------------------------------------
+    def joint_positions(self) -> np.ndarray:
+        self._require()
+        return self._world.data.qpos[self._world.arm_qpos].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        self._require()
+        return self._world.data.qvel[self._world.arm_dof].copy()
+
+    def tcp_pose(self) -> np.ndarray:
+        """Pose of ``tool0`` in ``base`` (4x4)."""
+        self._require()
+        w = self._world
+        w.sync()
+        T = np.eye(4)
+        T[:3, :3] = w.data.xmat[w.tool0_id].reshape(3, 3)
+        T[:3, 3] = w.data.xpos[w.tool0_id]
+        return T
+
+    def fingertip_position(self) -> np.ndarray:
+        """Base-frame position of the middle of the RG2 fingertips (the simulator's TCP site)."""
+        w = self._world
+        w.sync()
+        return w.data.site_xpos[w.tcp_site_id].copy()
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """(6, 2) joint position limits (rad) of the simulated arm (the URDF's)."""
+        return self._world.model.jnt_range[self._world.arm_joint_ids].copy()
+
+    # -- motion ---------------------------------------------------------------------------
+    def execute(self, trajectory: JointTrajectory) -> None:
+        """Track ``trajectory`` at the physics rate, then hold its end until settled.
+
+        Raises ``OutOfWorkspace`` (nothing moves) if a sample leaves the joint limits,
+        ``HardwareTimeout`` if the arm does not settle within ``arm.settle_timeout`` s (simulated)
+        after the end, ``SimulationFault`` if the physics diverges."""
+        self._require()
+        w = self._world
+        duration = float(trajectory.duration)
+        if not np.isfinite(duration) or duration < 0:
+            raise ValueError(f"trajectory.duration must be a finite number >= 0 s, got {duration}")
+        dt = w.model.opt.timestep
+        n = int(np.ceil(duration / dt - 1e-9))
+        # samples at the step boundaries t_k = k dt (k = 0..n; the last one clamped to the end):
+        # step k is controlled with the target at t_k (the state's own time) and its result is
+        # compared with the target at t_{k+1}
+        q_d, qd_d, qdd_d = _samples(trajectory, duration, dt, n)
+        if not (np.all(np.isfinite(q_d)) and np.all(np.isfinite(qd_d))
+                and np.all(np.isfinite(qdd_d))):
+            raise ValueError("trajectory produced a non-finite sample; check its end points")
+        limits = self.joint_limits
+        bad = (q_d < limits[:, 0]) | (q_d > limits[:, 1])
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise OutOfWorkspace(
+                f"trajectory sample at t={min(k * dt, duration):.3f} s puts {ARM_JOINTS[j]} "
+                f"at {q_d[k, j]:.4f} rad, outside its limits [{limits[j, 0]:.4f}, "
+                f"{limits[j, 1]:.4f}]; plan a path inside the limits"
+            )
+        max_joint = 0.0
+        max_tcp = 0.0
+        jacp = np.zeros((3, w.model.nv))
+        for k in range(n):
+            w.set_arm_target(q_d[k], qd_d[k], qdd_d[k])
+            w.step_once()
+            err = q_d[k + 1] - w.data.qpos[w.arm_qpos]
+            max_joint = max(max_joint, float(np.abs(err).max()))
+            mujoco.mj_jacSite(w.model, w.data, jacp, None, w.tcp_site_id)
+            max_tcp = max(max_tcp, float(np.linalg.norm(jacp[:, w.arm_dof] @ err)))
+            if k % 50 == 49:
+                w.raise_on_fault()
+        # settle on the final sample
+        a = w.cfg.arm
+        w.set_arm_target(q_d[-1], np.zeros(6), np.zeros(6))
+        settle_steps = 0
+        max_settle = int(np.ceil(a.settle_timeout / dt))
+        while True:
+            q = w.data.qpos[w.arm_qpos]
+            qd = w.data.qvel[w.arm_dof]
+            final = float(np.abs(q_d[-1] - q).max())
+            if final <= a.settle_tolerance and float(np.abs(qd).max()) <= a.settle_velocity:
+                break
+            if settle_steps >= max_settle:
+                w.raise_on_fault()
+                self.last_tracking = TrackingReport(max_joint, max_tcp, final, duration,
+                                                    settle_steps * dt, n + settle_steps)
+                raise HardwareTimeout(
+                    f"arm did not settle within {a.settle_timeout} s after the trajectory "
+                    f"(joint error {final:.4f} rad, speed {np.abs(qd).max():.3f} rad/s); the arm "
+                    "is probably blocked by an object or the table"
+                )
+            w.step_once()
+            settle_steps += 1
+        w.raise_on_fault()
+        self.last_tracking = TrackingReport(max_joint, max_tcp, final, duration,
+                                            settle_steps * dt, n + settle_steps)
+
+    def stop(self) -> None:
+        """Hold the current position (a simulated motion never outlives ``execute``)."""
+        self._require()
+        w = self._world
+        w.set_arm_target(w.data.qpos[w.arm_qpos].copy(), np.zeros(6), np.zeros(6))
+
+
+class SimGripper(_SimDevice, Gripper):
+    """The RG2: two force-limited finger servos, the commanded gap ramped at ``closing_speed``."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__(world)
+        g = world.cfg.gripper
+        self.max_width = g.max_width
+        self.min_force = g.min_force
+        self.max_force = g.max_force
+        self._force = g.default_force
+
+    def width(self) -> float:
+        self._require()
+        w = self._world
+        return float(w.data.qpos[w.finger_qpos].sum())
+
+    def grasp_detected(self) -> bool:
+        """Eq. 42: success if the fingers stopped apart by more than ``gripper.detect_width``."""
+        self._require()
+        return self.width() > self._world.cfg.gripper.detect_width
+
+    def open(self, width: float | None = None) -> None:
+        self._require()
+        target = self.max_width if width is None else float(width)
+        if not np.isfinite(target) or not 0.0 <= target <= self.max_width + 1e-9:
+            raise ValueError(f"gripper width must be in [0, {self.max_width}] m, got {width}")
+        self._move(target / 2, self._force, stop_on_stall=False)
+
+    def close(self, force: float | None = None) -> float:
+        self._require()
+        f = self._world.cfg.gripper.default_force if force is None else float(force)
+        if not np.isfinite(f):
+            raise ValueError(f"gripper force must be a number of newtons, got {force}")
+        f = float(np.clip(f, self.min_force, self.max_force))
+        self._force = f
+        # command past closed so that the servo saturates at the force limit on an object
+        self._move(-0.01, f, stop_on_stall=True)
+        return self.width()
+
+    def _move(self, half_target: float, force: float, stop_on_stall: bool) -> None:
+        w = self._world
+        g = w.cfg.gripper
+        w.set_gripper_force(force)
+        w.set_gripper_goal(half_target, g.closing_speed / 2)
+        dt = w.model.opt.timestep
+        max_steps = int(np.ceil(g.settle_timeout / dt))
+        still = 0
+        for _ in range(max_steps):
+            w.step_once()
+            q = w.data.qpos[w.finger_qpos]
+            v = np.abs(w.data.qvel[w.finger_dof]).max()
+            ramp_done = w.gripper_ramp_done()
+            if ramp_done and not stop_on_stall and np.abs(q - max(half_target, 0.0)).max() < 5e-4:
+                still += v < 0.005
+            elif stop_on_stall and v < 0.002 and (ramp_done or self._saturated(force)):
+                still += 1
+            elif ramp_done and v < 0.001:
+                still += 1  # blocked while opening: the RG2 stops where it is
+            else:
+                still = 0
+            if still >= 5:
+                break
+        else:
+            w.raise_on_fault()
+            raise HardwareTimeout(f"gripper did not finish moving within {g.settle_timeout} s")
+        w.raise_on_fault()
+
+    def _saturated(self, force: float) -> bool:
+        w = self._world
+        return bool(np.all(np.abs(w.data.actuator_force[w.finger_act]) >= 0.9 * force))
+
+
+class SimCamera(_SimDevice, Camera):
+    """The D435: MuJoCo's offscreen renderer for colour and planar depth at 640 x 480."""
+
+    def __init__(self, world: SimWorld, rng: np.random.Generator) -> None:
+        super().__init__(world)
+        c = world.cfg.camera
+        self._rng = rng
+        fy = float(c.fy)
+        # MuJoCo's pinhole (fovy) has square pixels and the principal point at the image
+        # centre; pixel centres sit at integer OpenCV coordinates, hence (W - 1) / 2.
+        self._intrinsics = CameraIntrinsics(
+            width=int(c.width), height=int(c.height), fx=fy, fy=fy,
+            cx=(c.width - 1) / 2.0, cy=(c.height - 1) / 2.0,
+        )
+        self._renderer: mujoco.Renderer | None = None
+        self._renderer_model: mujoco.MjModel | None = None
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self._intrinsics
+
+    @property
+    def pose(self) -> np.ndarray:
+        """T_base_cam of the OpenCV camera frame (x right, y down, z forward)."""
+        w = self._world
+        w.sync()
+        T = np.eye(4)
+        T[:3, :3] = w.data.cam_xmat[w.camera_id].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = w.data.cam_xpos[w.camera_id]
+        return T
+
+    def _get_renderer(self) -> mujoco.Renderer:
+        w = self._world
+        if self._renderer is None or self._renderer_model is not w.model:
+            if self._renderer is not None:
+                self._renderer.close()
+            self._renderer = mujoco.Renderer(w.model, self._intrinsics.height,
+                                             self._intrinsics.width)
+            self._renderer_model = w.model
+        return self._renderer
+
+    def read(self) -> RGBDFrame:
+        self._require()
+        w = self._world
+        c = w.cfg.camera
+        renderer = self._get_renderer()
+        w.sync()
+        renderer.disable_depth_rendering()
+        renderer.update_scene(w.data, camera=CAMERA_NAME)
+        color = renderer.render().copy()
+        renderer.enable_depth_rendering()
+        renderer.update_scene(w.data, camera=CAMERA_NAME)
+        depth = renderer.render().astype(np.float32, copy=True)
+        renderer.disable_depth_rendering()
+        depth[(depth >= c.zfar * 0.999) | (depth < c.depth_min)] = 0.0
+        if c.depth_noise_std > 0:
+            valid = depth > 0
+            noise = self._rng.normal(0.0, c.depth_noise_std, size=depth.shape).astype(np.float32)
+            depth[valid] += noise[valid]
+        return RGBDFrame(color=color, depth=depth, intrinsics=self._intrinsics,
+                         T_base_cam=self.pose, timestamp=float(w.data.time),
+                         meta={"source": "mujoco", "camera": CAMERA_NAME})
+
+    def disconnect(self) -> None:
+        super().disconnect()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+            self._renderer_model = None

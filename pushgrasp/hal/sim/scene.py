@@ -1,0 +1,358 @@
+"""The objects on the table: drop, place, count, remove, detect and recover from faults.
+
+How a scene changes its objects (chosen by measurement, see the ``sim`` benchmark): a new set of
+objects (``reset``/``place``) rebuilds the model from the world's base ``MjSpec`` plus one free body
+per object and compiles it (about 5-15 ms for 26 blocks, plus ~30 ms for a new offscreen
+renderer), so the model holds exactly the objects of the scene and a seed gives the same model and
+the same scene bit for bit. A grasped object is *parked* instead (moved onto the table plane 2 m
+away, out of the camera's view, where it touches only the table and soon sleeps): removal happens
+after every successful grasp and parking costs nothing, where a rebuild would cost ~40 ms.
+
+Dropping: objects keep the random x, y and orientation of their specs; their heights are chosen so
+that no two bounding boxes overlap (each object rests ``drop_clearance`` above the highest box
+under its footprint), then the physics runs until every object is slower than ``settle_speed``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+
+from pushgrasp.hal.sim.objects import euler_to_matrix
+from pushgrasp.hal.sim.world import (
+    COLLIDE_OBJECT,
+    COLLIDE_TABLE,
+    OBJECT_AFFINITY,
+    OBJECT_BODY_PREFIX,
+)
+
+if TYPE_CHECKING:
+    from pushgrasp.hal.sim.world import SimWorld
+
+PARK_X = 2.0  # m: removed objects are parked on the table plane from here on, far out of view
+_BAD_STATE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
+
+
+@dataclass
+class SceneObject:
+    """One object of the current scene."""
+
+    name: str
+    spec: Any  # objects.ObjectSpec
+    body_id: int
+    qpos_adr: int
+    dof_adr: int
+    radius: float  # m, bounding sphere about the body origin
+    removed: bool = False
+
+
+def pose_matrix(pose: Any) -> np.ndarray:
+    """A 4x4 pose from a 4x4 array or a ``(position, euler)`` pair (the object library's
+    extrinsic x-y-z Euler angles)."""
+    if np.shape(pose) == (4, 4):
+        T = np.asarray(pose, dtype=float)
+    else:
+        try:
+            pos, euler = pose
+            pos = np.asarray(pos, dtype=float).reshape(3)
+            euler = np.asarray(euler, dtype=float).reshape(3)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"object pose must be a 4x4 matrix or (position xyz, euler xyz), "
+                             f"got {pose!r}") from exc
+        T = np.eye(4)
+        T[:3, :3] = euler_to_matrix(euler)
+        T[:3, 3] = pos
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"object pose has non-finite entries: {T.tolist()}")
+    return T
+
+
+def _spec_matrix(spec: Any) -> np.ndarray:
+    for attr in ("matrix", "transform", "pose_matrix"):
+        fn = getattr(spec, attr, None)
+        if callable(fn):
+            return np.asarray(fn(), dtype=float)
+    return pose_matrix(spec.pose)
+
+
+def _mat2quat(R: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).flatten())
+    return q
+
+
+class Scene:
+    """Scene manager of a ``SimWorld`` (``world.scene``)."""
+
+    def __init__(self, world: SimWorld,
+                 add_object: Callable[[mujoco.MjsBody, Any], None] | None = None,
+                 random_specs: Callable[[int, np.random.Generator, Any], list] | None = None
+                 ) -> None:
+        self._world = world
+        self._add_object = add_object
+        self._random_specs = random_specs
+        self.objects: list[SceneObject] = []
+        self.last_fault: str | None = None
+        self.settled: bool = True
+        self.settle_time: float = 0.0
+        self._last: tuple[str, Any] = ("reset", 0)
+
+    # -- object library --------------------------------------------------------------------
+    def _library(self):
+        if self._add_object is None or self._random_specs is None:
+            try:
+                from pushgrasp.hal.sim import objects
+            except ImportError as exc:
+                raise ImportError("pushgrasp.hal.sim.objects (the object library) is missing; "
+                                  "pass add_object= and random_specs= to Scene") from exc
+            self._add_object = self._add_object or objects.add_object
+            self._random_specs = self._random_specs or objects.random_training_specs
+        return self._add_object, self._random_specs
+
+    # -- building --------------------------------------------------------------------------
+    def reset(self, n_objects: int, rng: np.random.Generator | None = None) -> None:
+        """Drop ``n_objects`` random training blocks into the workspace and let them settle."""
+        n = int(n_objects)
+        if n < 0:
+            raise ValueError(f"n_objects must be >= 0, got {n_objects}")
+        rng = self._world.rng if rng is None else rng
+        _, random_specs = self._library()
+        specs = list(random_specs(n, rng, self._world.workspace)) if n else []
+        self._build(specs, drop=True)
+        self._last = ("reset", n)
+
+    def place(self, specs: Sequence[Any], settle: bool = True) -> None:
+        """Place exactly ``specs`` (e.g. from a test-case file) at their poses, then settle."""
+        specs = list(specs)
+        self._build(specs, drop=False, settle=settle)
+        self._last = ("place", specs)
+
+    def _build(self, specs: list, drop: bool, settle: bool = True) -> None:
+        w = self._world
+        add_object, _ = self._library() if specs else (None, None)
+        spec = w.base_spec.copy()
+        poses = [_spec_matrix(s) for s in specs]
+        if drop:
+            margin = w.cfg.scene.drop_margin
+            ws = w.workspace
+            for T in poses:
+                T[0, 3] = np.clip(T[0, 3], ws.x_min + margin, ws.x_max - margin)
+                T[1, 3] = np.clip(T[1, 3], ws.y_min + margin, ws.y_max - margin)
+                T[2, 3] = 0.5  # replaced by the stacking below
+        names = []
+        for i, (s, T) in enumerate(zip(specs, poses, strict=True)):
+            name = f"{OBJECT_BODY_PREFIX}{i}"
+            body = spec.worldbody.add_body()
+            body.name = name
+            body.pos = T[:3, 3].tolist()
+            body.quat = _mat2quat(T[:3, :3]).tolist()
+            joint = body.add_freejoint()
+            joint.name = f"{name}_free"
+            add_object(body, s)
+            if not list(body.geoms):
+                raise ValueError(f"object library added no geometry for {s!r}")
+            for g in body.geoms:
+                g.contype = COLLIDE_OBJECT
+                g.conaffinity = OBJECT_AFFINITY
+            names.append(name)
+        w._install(spec.compile())
+        m, d = w.model, w.data
+        self.objects = []
+        for name, s in zip(names, specs, strict=True):
+            b = m.body(name).id
+            jnt = m.body_jntadr[b]
+            geoms = range(m.body_geomadr[b], m.body_geomadr[b] + m.body_geomnum[b])
+            radius = max(float(np.linalg.norm(m.geom_pos[g]) + m.geom_rbound[g]) for g in geoms)
+            self.objects.append(SceneObject(name, s, b, int(m.jnt_qposadr[jnt]),
+                                            int(m.jnt_dofadr[jnt]), radius))
+        w.reset_robot()
+        if drop:
+            self._stack_drop_heights()
+        mujoco.mj_forward(m, d)
+        self.last_fault = None
+        if settle:
+            self.settled = self.settle()
+
+    def _object_aabbs(self) -> np.ndarray:
+        """(n, 2, 3) world-frame axis-aligned boxes (min, max) of the objects."""
+        m, d = self._world.model, self._world.data
+        out = np.empty((len(self.objects), 2, 3))
+        for i, o in enumerate(self.objects):
+            lo = np.full(3, np.inf)
+            hi = np.full(3, -np.inf)
+            for g in range(m.body_geomadr[o.body_id], m.body_geomadr[o.body_id]
+                           + m.body_geomnum[o.body_id]):
+                R = d.geom_xmat[g].reshape(3, 3)
+                c = d.geom_xpos[g] + R @ m.geom_aabb[g, :3]
+                h = np.abs(R) @ m.geom_aabb[g, 3:]
+                lo = np.minimum(lo, c - h)
+                hi = np.maximum(hi, c + h)
+            out[i] = lo, hi
+        return out
+
+    def _stack_drop_heights(self) -> None:
+        m, d = self._world.model, self._world.data
+        mujoco.mj_kinematics(m, d)
+        boxes = self._object_aabbs()
+        clearance = self._world.cfg.scene.drop_clearance
+        z_table = self._world.workspace.z_table
+        placed: list[int] = []
+        for i, o in enumerate(self.objects):
+            lo, hi = boxes[i]
+            floor = z_table
+            for j in placed:
+                lo_j, hi_j = boxes[j]
+                if (lo[0] < hi_j[0] and lo_j[0] < hi[0] and lo[1] < hi_j[1] and lo_j[1] < hi[1]):
+                    floor = max(floor, hi_j[2])
+            shift = floor + clearance - lo[2]
+            d.qpos[o.qpos_adr + 2] += shift
+            boxes[i, :, 2] += shift
+            placed.append(i)
+
+    def settle(self, max_time: float | None = None) -> bool:
+        """Step (arm holding still) until every object is slower than ``scene.settle_speed``;
+        True if that happened within ``max_time`` (default ``scene.settle_max_time``) s."""
+        w = self._world
+        s = w.cfg.scene
+        max_time = s.settle_max_time if max_time is None else float(max_time)
+        dt = w.model.opt.timestep
+        chunk = max(1, int(round(0.02 / dt)))
+        t0 = w.data.time
+        ok = False
+        while w.data.time - t0 < max_time - 1e-9:
+            w.step(chunk)
+            if self.check_fault() is not None:
+                break
+            if w.data.time - t0 >= s.settle_min_time and self.max_speed() < s.settle_speed:
+                ok = True
+                break
+        self.settle_time = float(w.data.time - t0)
+        w.sync()
+        return ok
+
+    # -- queries ---------------------------------------------------------------------------
+    def live_objects(self) -> list[SceneObject]:
+        return [o for o in self.objects if not o.removed]
+
+    def object_speeds(self) -> np.ndarray:
+        """Upper bound of the point speed (m/s) of each live object: |v| + |w| r."""
+        d = self._world.data
+        out = []
+        for o in self.live_objects():
+            v = d.qvel[o.dof_adr:o.dof_adr + 6]
+            out.append(float(np.linalg.norm(v[:3]) + np.linalg.norm(v[3:]) * o.radius))
+        return np.array(out)
+
+    def max_speed(self) -> float:
+        speeds = self.object_speeds()
+        return float(speeds.max()) if speeds.size else 0.0
+
+    def object_poses(self) -> dict[str, np.ndarray]:
+        """4x4 pose in base of every object still in the scene (removed ones excluded)."""
+        self._world.sync()
+        d = self._world.data
+        poses = {}
+        for o in self.live_objects():
+            T = np.eye(4)
+            T[:3, :3] = d.xmat[o.body_id].reshape(3, 3)
+            T[:3, 3] = d.xpos[o.body_id]
+            poses[o.name] = T
+        return poses
+
+    def _centres(self) -> dict[str, np.ndarray]:
+        self._world.sync()
+        d = self._world.data
+        return {o.name: d.xipos[o.body_id].copy() for o in self.live_objects()}
+
+    def in_workspace(self) -> list[str]:
+        """Names of the objects whose centre of mass lies over the workspace, on the table."""
+        ws = self._world.workspace
+        return [n for n, c in self._centres().items()
+                if ws.contains(c[0], c[1]) and c[2] > ws.z_table - 0.02]
+
+    def count_in_workspace(self) -> int:
+        return len(self.in_workspace())
+
+    def objects_out(self) -> list[str]:
+        """Names of live objects pushed out of the workspace (or off the table)."""
+        inside = set(self.in_workspace())
+        return [o.name for o in self.live_objects() if o.name not in inside]
+
+    # -- changes ---------------------------------------------------------------------------
+    def remove_lifted(self) -> int:
+        """Park every object whose centre is ``scene.lifted_height`` above the table (a
+        successful grasp); return how many were removed."""
+        w = self._world
+        limit = w.workspace.z_table + w.cfg.scene.lifted_height
+        lifted = [o for o in self.live_objects() if self._centres()[o.name][2] > limit]
+        for o in lifted:
+            self.remove(o.name)
+        return len(lifted)
+
+    def remove(self, name: str) -> None:
+        """Take object ``name`` out of the scene (parked on the table plane far out of sight)."""
+        w = self._world
+        m, d = w.model, w.data
+        match = [o for o in self.objects if o.name == name and not o.removed]
+        if not match:
+            raise KeyError(f"no object {name!r} in the scene; live: "
+                           f"{[o.name for o in self.live_objects()]}")
+        o = match[0]
+        slot = sum(1 for x in self.objects if x.removed)
+        sx, sy = PARK_X + 0.3 * (slot // 10), -1.35 + 0.3 * (slot % 10)
+        d.qpos[o.qpos_adr:o.qpos_adr + 3] = [sx, sy, w.workspace.z_table + o.radius + 0.002]
+        d.qpos[o.qpos_adr + 3:o.qpos_adr + 7] = [1.0, 0.0, 0.0, 0.0]
+        d.qvel[o.dof_adr:o.dof_adr + 6] = 0.0
+        for g in range(m.body_geomadr[o.body_id], m.body_geomadr[o.body_id]
+                       + m.body_geomnum[o.body_id]):
+            m.geom_conaffinity[g] = COLLIDE_TABLE  # parked objects ignore each other
+        o.removed = True
+        mujoco.mj_forward(m, d)
+
+    # -- faults ----------------------------------------------------------------------------
+    def check_fault(self) -> str | None:
+        """A description of a simulation fault (NaN state, exploding velocity, deep
+        penetration), or None."""
+        w = self._world
+        d = w.data
+        s = w.cfg.scene
+        for field in ("qpos", "qvel", "qacc", "ctrl"):
+            values = getattr(d, field)
+            if not np.all(np.isfinite(values)):
+                index = int(np.argmin(np.isfinite(values)))
+                return f"non-finite (NaN/Inf) {field} at index {index}"
+        bad = [x for x in w.new_warnings() if x.split(" ")[0] in _BAD_STATE_WARNINGS]
+        if bad:
+            return "MuJoCo reset a diverged state (" + ", ".join(bad) + ")"
+        for o, v in zip(self.live_objects(), self.object_speeds(), strict=True):
+            if v > s.fault_speed:
+                return f"exploding velocity: {o.name} at {v:.1f} m/s"
+        arm_speed = float(np.abs(d.qvel[w.arm_dof]).max())
+        if arm_speed > 20.0:
+            return f"exploding velocity: arm joint at {arm_speed:.1f} rad/s"
+        if d.ncon:
+            dist = d.contact.dist[: d.ncon]
+            k = int(np.argmin(dist))
+            if dist[k] < -s.fault_penetration:
+                g1, g2 = d.contact.geom1[k], d.contact.geom2[k]
+                n1 = w.model.geom(g1).name or f"geom {g1}"
+                n2 = w.model.geom(g2).name or f"geom {g2}"
+                return f"deep penetration: {n1} and {n2} overlap by {-dist[k] * 1000:.1f} mm"
+        return None
+
+    def recover(self) -> str | None:
+        """Rebuild the scene the way it was last made (same object count for ``reset``, same
+        specs for ``place``) after a fault; returns the fault that was recovered from."""
+        fault = self.check_fault()
+        self.last_fault = fault
+        kind, arg = self._last
+        if kind == "reset":
+            self.reset(arg)
+        else:
+            self.place(arg)
+        self.last_fault = fault
+        return fault
