@@ -24,7 +24,9 @@ simulated action is recovered by a scene reset and reported in ``Outcome.fault``
 ``needs_reset()`` answers ``"fault"`` until ``reset()``); on the real robot a hardware error is
 raised, because only the operator can clear a protective stop. On the real robot the workspace
 counts as empty when fewer than ``empty_pixels`` (300) heightmap pixels are above
-``empty_height`` (2 cm), as in VPG; in the simulation the scene's object count decides.
+``empty_height`` (2 cm), as in VPG; in the simulation the scene's object count decides. A grasped
+object is released after the primitive returned home (outside the workspace: put a bin under the
+home pose of the real robot); in the simulation it is removed from the scene first.
 """
 
 from __future__ import annotations
@@ -225,6 +227,8 @@ class Workcell:
             fault = f"{type(exc).__name__}: {exc}"
         if self.scene is not None:
             fault = self._after_sim_action(action, success, fault)
+        elif success:  # real robot: the primitive ends at home, outside the workspace: drop it
+            self.gripper.open()
         self._fault = fault or self._fault
         return Outcome(action, (x, y, z), theta, executed, success and fault is None,
                        time.perf_counter() - t0, fault)

@@ -199,6 +199,9 @@ def test_real_robot_hardware_error_propagates_and_empty_from_heightmap():
     with pytest.raises(ProtectiveStop):
         cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
     assert cell.objects_left() is None
+    cell._grasp_fn = lambda *a: True
+    assert cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    assert cell.gripper.calls == ["open"]  # the grasped object is released at home
     height = np.zeros((224, 224), np.float32)
     cell._heightmap_fn = lambda frame, w: hm(height)
     cell.observe()
@@ -230,3 +233,45 @@ def test_config_validates():
         WorkcellConfig(push_finger_width=-1.0)
     with pytest.raises(ValueError, match="n_objects"):
         Workcell(None, None, None, Workspace(), None, n_objects=0)
+
+
+def test_workcell_in_simulation():
+    """The real MuJoCo world and primitives: grasp an isolated cube, push one along theta."""
+    from pushgrasp.control.config import PrimitiveConfig
+    from pushgrasp.hal.sim import SimWorld
+    from pushgrasp.hal.sim.config import SimConfig
+    from pushgrasp.hal.sim.objects import ObjectSpec
+
+    world = SimWorld(SimConfig(), seed=0)
+    cube = ObjectSpec("cube", (0.9, 0.2, 0.2), (-0.5, 0.05, 0.03))
+    cell = Workcell.from_world(world, PrimitiveConfig(), testcase=[cube])
+    cell.reset()
+    assert cell.objects_left() == 1 and cell.needs_reset() is None
+    hm_ = cell.observe()
+    r, c = world.workspace.xy_to_pixel(-0.5, 0.05)
+    assert hm_.height[r, c] == pytest.approx(0.05, abs=0.003)  # top of the 5 cm cube
+    out = cell.execute(Action("grasp", 0, r, c, 1.0), hm_)
+    assert out.executed and out.grasp_success and out.fault is None
+    assert out.position[2] == pytest.approx(0.05, abs=0.003)
+    assert cell.objects_left() == 0 and cell.needs_reset() == RESET_EMPTY
+    assert world.gripper.width() > 0.09  # released after the object was removed
+
+    for rotation, direction in ((0, np.array([1.0, 0.0])), (9, np.array([0.0, 1.0]))):
+        cell.reset()
+        start = np.array([-0.5, 0.05]) - 0.06 * direction  # 6 cm before the cube centre
+        r, c = world.workspace.xy_to_pixel(*start)
+        before = next(iter(world.scene.object_poses().values()))[:2, 3].copy()
+        out = cell.execute(Action("push", rotation, r, c, 1.0), cell.observe())
+        assert out.executed and not out.grasp_success
+        moved = next(iter(world.scene.object_poses().values()))[:2, 3] - before
+        assert moved @ direction > 0.03, (rotation, moved)  # along theta
+        assert abs(moved @ np.array([-direction[1], direction[0]])) < 0.02  # not sideways
+
+    # a grasp target above the workspace ceiling is refused, nothing moves
+    cell.reset()
+    tall = SimpleNamespace(color=np.zeros((224, 224, 3), np.uint8),
+                           height=np.full((224, 224), 0.5, np.float32))
+    q0 = world.arm.joint_positions().copy()
+    out = cell.execute(Action("grasp", 0, 100, 100, 1.0), tall)
+    assert not out.executed and not out.grasp_success
+    assert np.allclose(world.arm.joint_positions(), q0, atol=1e-3)

@@ -30,6 +30,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from pushgrasp.control.config import PrimitiveConfig
 from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.hal.sim.config import SimConfig
 from pushgrasp.learning.config import (
@@ -83,7 +84,7 @@ class TrainAppConfig:
     agent: AgentConfig = field(default_factory=AgentConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     trainer: TrainerConfig = field(default_factory=TrainerConfig)
-    primitives: Any = MISSING
+    primitives: PrimitiveConfig = MISSING
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     workcell: WorkcellConfig = field(default_factory=WorkcellConfig)
     iterations: int = 3000  # the paper's training length (section 3.4.6)
@@ -101,7 +102,7 @@ class EvalAppConfig:
 
     robot: Any = MISSING
     model: ModelConfig = MISSING
-    primitives: Any = MISSING
+    primitives: PrimitiveConfig = MISSING
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     workcell: WorkcellConfig = field(default_factory=WorkcellConfig)
     checkpoint: str = MISSING  # path of a training checkpoint (a .pt file or a run directory)

@@ -148,16 +148,20 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
     log = JsonlWriter(os.path.join(out_dir, "episodes.jsonl"))
     metrics, per_run, images = {}, {}, []
     world = build_world(cfg, int(cfg.seed))  # one world for every scenario (building costs s)
+    cell = None
     try:
         for sc in scenarios:
             name = scenario_name(sc)
             cell = build_workcell(cfg, sc, int(cfg.seed), world=world)
+            cell.connect()  # idempotent: the scenarios share the devices
             results = _evaluate_scenario(cfg, cell, sc, name, policy, change_fn, out_dir, log,
                                          images)
             metrics[name] = scenario_metrics(results)
             per_run[name] = [dict(run=i, **r.as_dict()) for i, r in enumerate(results)]
     finally:
         log.close()
+        if cell is not None:
+            cell.disconnect()
     meta = {"checkpoint": os.path.abspath(str(cfg.checkpoint)), "robot": robot_backend(cfg),
             "model": str(OmegaConf.select(cfg, "model.name")), "runs_per_scenario": int(cfg.runs),
             "seed": int(cfg.seed), "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),

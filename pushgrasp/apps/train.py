@@ -118,6 +118,7 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None) -> str:
     scenario = to_objects(cfg, "scenario")["scenario"]
     write_run_config(cfg, run_dir)
     workcell = build_workcell(cfg, scenario, int(cfg.seed))
+    workcell.connect()
     trainer = Trainer(lc, workcell)
     label = str(cfg.ablation.name)
     curves_png = os.path.join(run_dir, "learning_curves.png")
@@ -150,6 +151,7 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None) -> str:
                 refresh_plot()
     finally:  # Ctrl-C or a crash: keep a checkpoint and the curves of what was done
         trainer.close()
+        workcell.disconnect()
         if bar is not None:
             bar.close()
         refresh_plot()

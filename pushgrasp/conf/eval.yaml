@@ -7,6 +7,7 @@ defaults:
   - eval_schema
   - schema/robot@robot: ${robot}
   - robot: sim
+  - primitives: default
   - model: paper
   - scenario: null
   - _self_

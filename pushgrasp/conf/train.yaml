@@ -9,6 +9,7 @@ defaults:
   - train_schema
   - schema/robot@robot: ${robot}
   - robot: sim
+  - primitives: default
   - model: paper
   - ablation: full
   - scenario: train
