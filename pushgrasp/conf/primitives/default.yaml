@@ -1,0 +1,25 @@
+# Motion primitives (pushgrasp.control.config.PrimitiveConfig; sections 3.4.3-3.4.4).
+# Heights are metres above the table; the TCP is the middle of the RG2 fingertip ends.
+tcp_offset: [0.0, 0.0, 0.20, 0.0, 0.0, 0.0]  # tool0 -> TCP: x y z (m), rx ry rz (rad)
+approach_height: 0.10
+travel_height: 0.15
+lift_height: 0.12
+grasp_depth: 0.03          # paper: 3 cm below the surface point
+grasp_min_height: 0.010
+grasp_width: null          # null: open fully (RG2 110 mm)
+grasp_force: 40.0
+grasp_success_width: 0.005 # eq. 42 antipodal-distance threshold (m)
+push_length: 0.10          # paper: 10 cm
+push_min_height: 0.010
+push_retreat_height: 0.10
+push_jaw_angle: 0.0
+joint_velocity: 3.141592653589793
+joint_acceleration: 20.0
+joint_jerk: 200.0
+linear_velocity: 1.0
+linear_acceleration: 10.0
+push_velocity: 0.25
+waypoint_spacing: 0.005
+max_joint_step: 0.25
+home_joints: [0.0, -2.379, 1.988, -1.18, -1.571, 1.571]
+return_home: true

@@ -1,0 +1,87 @@
+"""Configuration of the motion primitives (``conf/primitives/default.yaml``, key ``primitives``).
+
+The fields mirror ``pushgrasp/conf/primitives/default.yaml`` exactly. Paper values: a 0.10 m push
+(section 3.4.3) and a grasp 3 cm below the surface point (section 3.4.4). Where the paper is
+silent the values are ours, chosen so that one grasp or push takes about 2 s of robot time with
+smooth (jerk-limited or quintic) motion, and explained beside each field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass
+class PrimitiveConfig:
+    """Geometry, speeds and thresholds of ``control.push`` / ``control.grasp``."""
+
+    # -- tool geometry -------------------------------------------------------------------------
+    # tool0 -> TCP (x, y, z in m; rx, ry, rz in rad, extrinsic x-y-z): the TCP is the middle of
+    # the RG2 fingertip ends, 0.20 m out of the flange. TCP axes: z = approach direction (out of
+    # the flange), x = the jaw's closing axis. Same numbers on the simulated and the real RG2.
+    tcp_offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.20, 0.0, 0.0, 0.0])
+
+    # -- heights (m above the table unless said otherwise) ----------------------------------------
+    approach_height: float = 0.10  # descents start this far above the target (straight down)
+    travel_height: float = 0.15  # the approach point is never lower than this above the table
+    lift_height: float = 0.12  # after closing, the fingertips rise this far straight up
+    # -- grasp ------------------------------------------------------------------------------------
+    grasp_depth: float = 0.03  # the fingertips go this far below the surface point (paper: 3 cm)
+    # Lowest fingertip height of a grasp. VPG stops its RG2 tip point 2 cm above the table; that
+    # point is the pad centre, ~1 cm above the fingertip ends: ends at ~1 cm, pads over the table.
+    grasp_min_height: float = 0.010
+    grasp_width: float | None = None  # m the fingers open to before a grasp (None: fully open)
+    grasp_force: float = 40.0  # N (RG2 3-40 N; VPG closes at full force)
+    # Eq. 42: success if the finger gap after the lift exceeds this (antipodal distance, m).
+    grasp_success_width: float = 0.005
+    # -- push -------------------------------------------------------------------------------------
+    push_length: float = 0.10  # m along theta (section 3.4.3)
+    push_min_height: float = 0.010  # fingertips never lower than this above the table in a push
+    push_retreat_height: float = 0.10  # the fingers rise this far after the push
+    # Jaw orientation during a push, relative to the push direction (rad): 0 = the closed
+    # fingers advance along the jaw axis (VPG rotates the gripper with the push direction).
+    push_jaw_angle: float = 0.0
+    # -- speeds -----------------------------------------------------------------------------------
+    joint_velocity: float = math.pi  # rad/s, free-space moves (UR5 limit)
+    joint_acceleration: float = 20.0  # rad/s^2 (fast: one grasp ~2 s of robot time)
+    joint_jerk: float = 200.0  # rad/s^3
+    linear_velocity: float = 1.0  # m/s of the TCP on straight descents and lifts (UR5 max)
+    linear_acceleration: float = 10.0  # m/s^2 (peak of the quintic time scaling)
+    push_velocity: float = 0.25  # m/s of the TCP along the push (URScript movel default)
+    waypoint_spacing: float = 0.005  # m between IK samples of a straight-line motion
+    max_joint_step: float = 0.25  # rad: larger jumps between IK samples mean a singularity
+    # -- home -------------------------------------------------------------------------------------
+    # Where a primitive ends, out of the camera's view (None: stay at the retreat pose); the
+    # default is the simulated arm's home (fingertips 0.25 m above x = -0.15, y = -0.11 m).
+    home_joints: list[float] | None = field(
+        default_factory=lambda: [0.0, -2.379, 1.988, -1.18, -1.571, 1.571])
+    return_home: bool = True
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+def validate(cfg: PrimitiveConfig) -> None:
+    """Raise ``ValueError`` naming the bad field and what it must be."""
+    if len(cfg.tcp_offset) != 6 or not all(math.isfinite(float(v)) for v in cfg.tcp_offset):
+        raise ValueError("primitives.tcp_offset needs 6 finite numbers (x y z m, rx ry rz rad), "
+                         f"got {cfg.tcp_offset}")
+    positive = ("approach_height", "travel_height", "lift_height", "grasp_depth",
+                "grasp_force", "push_length", "joint_velocity", "joint_acceleration",
+                "joint_jerk", "linear_velocity", "linear_acceleration", "push_velocity",
+                "waypoint_spacing", "max_joint_step", "push_retreat_height")
+    for name in positive:
+        v = getattr(cfg, name)
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ValueError(f"primitives.{name} must be a positive number, got {v!r}")
+    for name in ("grasp_min_height", "push_min_height", "grasp_success_width"):
+        v = getattr(cfg, name)
+        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"primitives.{name} must be a number >= 0, got {v!r}")
+    if cfg.grasp_width is not None and not 0 < cfg.grasp_width <= 0.2:
+        raise ValueError(f"primitives.grasp_width must be in (0, 0.2] m or null, "
+                         f"got {cfg.grasp_width}")
+    if cfg.home_joints is not None and len(cfg.home_joints) != 6:
+        raise ValueError(f"primitives.home_joints needs 6 joint angles (rad) or null, "
+                         f"got {cfg.home_joints}")
