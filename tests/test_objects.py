@@ -1,0 +1,149 @@
+"""The object library: sizes, masses, resting poses, contacts, specs and random drops."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from pushgrasp.hal.sim import objects as O
+from pushgrasp.workspace import Workspace
+
+# Block sizes of the reference notes (VPG's meshes), cm, at the library's resting orientation.
+BLOCK_SIZES_CM = {
+    "cube": (5, 5, 5),
+    "cuboid": (10, 5, 2.5),
+    "tall_cuboid": (5, 5, 10),
+    "cylinder": (4.5, 4.5, 5),
+    "half_cylinder": (5, 5, 2.5),
+    "triangular_prism": (9.3, 5, 4.9),
+    "arch": (10, 5, 5),
+    "convex_slab": (6, 6, 2.5),
+}
+NOVEL = {"bottle", "cup_small", "cup_medium", "cup_large", "banana", "screwdriver", "scissors",
+         "fork", "adjustable_wrench"}
+
+
+def _scene(specs, elliptic=False):
+    """A table plane plus one free body per spec (the scene manager's job, reduced)."""
+    s = mujoco.MjSpec()
+    s.option.timestep = 0.002
+    s.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    if elliptic:
+        s.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        s.option.impratio = 10
+    s.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2, 2, 0.1])
+    for i, sp in enumerate(specs):
+        b = s.worldbody.add_body(name=f"object_{i}", pos=list(sp.position), quat=list(sp.quat))
+        b.add_freejoint()
+        O.add_object(b, sp)
+    m = s.compile()
+    return m, mujoco.MjData(m)
+
+
+def test_library_has_the_training_blocks_and_the_papers_novel_objects():
+    assert set(BLOCK_SIZES_CM) <= set(O.TRAINING_SHAPES) and len(O.TRAINING_SHAPES) >= 8
+    assert set(O.NOVEL_SHAPES) == NOVEL
+    assert not set(O.TRAINING_SHAPES) & set(O.NOVEL_SHAPES)
+    for name in (*O.TRAINING_SHAPES, *O.NOVEL_SHAPES):
+        info = O.SHAPES[name]
+        assert 0.02 <= info.mass <= 0.3, name  # graspable by a 40 N RG2, not weightless
+        assert 0.3 <= info.friction <= 1.0, name
+        assert len(info.parts) <= 9, name  # few geoms keep contacts few
+
+
+@pytest.mark.parametrize("name", sorted(BLOCK_SIZES_CM))
+def test_block_sizes_match_the_reference(name):
+    assert np.allclose(np.array(O.SHAPES[name].size) * 100, BLOCK_SIZES_CM[name], atol=1e-9)
+
+
+def test_mesh_volumes_match_closed_forms():
+    # half disc r = 2.5 cm (10-gon) extruded 5 cm; triangle 9.3 x 4.9 extruded 5 cm
+    r = 0.025
+    n = 10
+    half_polygon = 0.5 * n * r * r * math.sin(math.pi / n)  # area of the inscribed half 10-gon
+    assert O.SHAPES["half_cylinder"].volume == pytest.approx(half_polygon * 0.05, rel=1e-9)
+    assert O.SHAPES["triangular_prism"].volume == pytest.approx(0.5 * 0.093 * 0.049 * 0.05,
+                                                                rel=1e-9)
+    slab = O.SHAPES["convex_slab"]
+    top = 0.06 ** 2 - 4 * 0.5 * 0.015 ** 2  # the bevelled octagon on top, the full square below
+    assert top * 0.025 < slab.volume < 0.06 ** 2 * 0.025
+
+
+def test_compiled_masses_names_and_resting_heights():
+    names = sorted(O.SHAPES)
+    specs = [O.ObjectSpec(n, (0.5, 0.5, 0.5),
+                          (-1.0 + 0.3 * (i % 6), -1.0 + 0.4 * (i // 6),
+                           O.SHAPES[n].half_extents[2] + 0.002)) for i, n in enumerate(names)]
+    m, d = _scene(specs)
+    for i, n in enumerate(names):
+        body = m.body(f"object_{i}")
+        assert m.body_mass[body.id] == pytest.approx(O.SHAPES[n].mass, rel=1e-6), n
+        geoms = [m.geom(g).name for g in range(m.ngeom) if m.geom_bodyid[g] == body.id]
+        assert geoms and all(g.startswith(f"object_{i}_") for g in geoms)
+    for _ in range(1500):
+        mujoco.mj_step(m, d)
+    qpos = d.qpos.reshape(-1, 7)
+    qvel = d.qvel.reshape(-1, 6)
+    for i, n in enumerate(names):
+        # identity is a resting pose: the centre ends half a height above the table, upright
+        assert qpos[i, 2] == pytest.approx(O.SHAPES[n].half_extents[2], abs=1.5e-3), n
+        assert abs(qpos[i, 3]) > math.cos(math.radians(3) / 2), n  # tilted less than 3 degrees
+        assert np.linalg.norm(qvel[i, :3]) < 1e-3, n
+    # few contacts per object at rest (MuJoCo speed with 26 objects)
+    per_body = np.zeros(m.nbody, int)
+    for c in d.contact[: d.ncon]:
+        per_body[max(m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])] += 1
+    assert per_body.max() <= 16
+
+
+def test_object_spec_pose_and_validation():
+    e = (0.3, -0.7, 1.2)
+    spec = O.ObjectSpec("cube", (0.1, 0.2, 0.3), (-0.5, 0.1, 0.05), e)
+    q = np.zeros(4)
+    mujoco.mju_euler2Quat(q, np.array(e), "XYZ")  # MuJoCo's extrinsic x-y-z, an independent oracle
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, q)
+    assert np.allclose(spec.pose[:3, :3], R.reshape(3, 3), atol=1e-12)
+    assert np.allclose(spec.pose[:3, 3], (-0.5, 0.1, 0.05))
+    back = spec.with_pose(spec.pose)
+    assert np.allclose(back.pose, spec.pose, atol=1e-12)
+    with pytest.raises(ValueError, match="unknown object shape 'sphere'"):
+        O.ObjectSpec("sphere", (0, 0, 0), (0, 0, 0))
+    with pytest.raises(ValueError, match="color"):
+        O.ObjectSpec("cube", (0, 0, 2), (0, 0, 0))
+    with pytest.raises(ValueError, match="position"):
+        O.ObjectSpec("cube", (0, 0, 0), (0, float("nan"), 0))
+
+
+def test_random_training_specs_are_seeded_inside_and_apart():
+    ws = Workspace()
+    a = O.random_training_specs(26, np.random.default_rng(3), ws)
+    b = O.random_training_specs(26, np.random.default_rng(3), ws)
+    c = O.random_training_specs(26, np.random.default_rng(4), ws)
+    assert a == b and a != c
+    assert {s.shape for s in a} <= set(O.TRAINING_SHAPES)
+    assert all(s.color in O.PALETTE for s in a)
+    assert all(ws.contains(s.position[0], s.position[1], margin=0.1) for s in a)
+    assert all(s.position[2] > ws.z_table + 0.05 for s in a)
+    # nothing starts in contact (layers keep bounding spheres apart)
+    m, d = _scene(a)
+    mujoco.mj_forward(m, d)
+    assert all(c.dist >= 0 for c in d.contact[: d.ncon])
+    with pytest.raises(ValueError, match="unknown object shape"):
+        O.random_training_specs(2, np.random.default_rng(0), ws, shapes=("cube", "ball"))
+
+
+def test_dropped_random_blocks_come_to_rest_on_the_table():
+    ws = Workspace()
+    specs = O.random_training_specs(10, np.random.default_rng(0), ws)
+    m, d = _scene(specs, elliptic=True)
+    for _ in range(2500):
+        mujoco.mj_step(m, d)
+    qpos = d.qpos.reshape(-1, 7)
+    speeds = np.linalg.norm(d.qvel.reshape(-1, 6)[:, :3], axis=1)
+    assert speeds.max() < 2e-3
+    assert qpos[:, 2].max() < 0.12  # on the table (or on each other), none left in the air
+    assert all(ws.contains(x, y) for x, y in qpos[:, :2])
