@@ -1,0 +1,146 @@
+"""``pushgrasp-calibrate``: camera pose and depth scale from a checkerboard on the gripper.
+
+    pushgrasp-calibrate                                  # simulation, writes camera_pose.json
+    pushgrasp-calibrate robot=real output=/etc/pushgrasp/camera_pose.json \\
+        initial_position=[-0.58,0.0,0.75]
+    pushgrasp-calibrate grid.counts=[4,4,3] solver.inlier_threshold=0.003
+
+The arm carries the board (``target.*``; in the simulation it is attached to the RG2 for this run)
+to every point of ``grid`` with the board's face turned towards ``initial_position`` (a rough
+guess of the camera position; by default the camera's configured pose), measures it, and solves
+the camera pose as ``perception.calibration`` explains. It prints one residual per pose and writes
+``output`` (JSON: ``T_base_cam`` 4x4 and ``depth_scale``) atomically: an existing file is replaced
+only by a complete new solution. A camera config reads it through ``camera.pose_file``.
+Poses where the board is not seen are skipped with a warning; with fewer than
+``solver.min_poses`` usable poses the app stops with an error and writes nothing.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+import hydra
+import numpy as np
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig
+
+from pushgrasp.apps.config import CONFIG_PATH, register, robot_backend, to_objects
+from pushgrasp.perception.calibration import (
+    CalibrationError,
+    CalibrationRun,
+    calibrate,
+    target_transform,
+    write_camera_pose,
+)
+from pushgrasp.perception.config import CalibrationConfig
+
+__all__ = ["CalibrateAppConfig", "build_calibration_world", "run_calibration", "main"]
+
+
+@dataclass
+class CalibrateAppConfig(CalibrationConfig):
+    """``pushgrasp-calibrate`` (``conf/calibrate.yaml``)."""
+
+    robot: Any = MISSING  # SimConfig | RealConfig, by the schema/robot interpolation
+    output: str = "camera_pose.json"  # the pose file (relative to the working directory)
+    initial_position: list[float] | None = None  # m, camera guess; null: the camera's pose
+    seed: int = 0
+
+
+def _register() -> None:
+    register()
+    ConfigStore.instance().store(name="calibrate_schema", node=CalibrateAppConfig)
+
+
+_register()
+
+
+def calibration_config(cfg: DictConfig) -> CalibrationConfig:
+    """The calibration sections of a composed app config, as dataclasses."""
+    objs = to_objects(cfg, "target", "grid", "measure", "solver", "motion")
+    return CalibrationConfig(**objs)
+
+
+def build_calibration_world(cfg: DictConfig, calib: CalibrationConfig | None = None):
+    """The robot of ``cfg.robot``; in the simulation with the board mounted on the gripper."""
+    calib = calib or calibration_config(cfg)
+    robot = to_objects(cfg, "robot")["robot"]
+    if robot_backend(cfg) == "sim":
+        from pushgrasp.hal.sim.calibration_target import BoardGeometry, checkerboard_hook
+        from pushgrasp.hal.sim.world import SimWorld
+
+        t = calib.target
+        board = BoardGeometry(
+            inner_corners=(int(t.inner_corners[0]), int(t.inner_corners[1])),
+            square_size=float(t.square_size), margin=float(t.margin),
+            thickness=float(t.thickness), T_parent_target=target_transform(t).tolist(),
+        )
+        return SimWorld(robot, seed=int(cfg.seed), spec_hook=checkerboard_hook(board))
+    from pushgrasp.hal.real import RealCell
+
+    return RealCell(robot)
+
+
+def _warn(msg: str) -> None:
+    print(f"[calibrate] warning: {msg}", file=sys.stderr)
+
+
+def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | None = None,
+                    log=print) -> tuple[CalibrationRun, str]:
+    """Collect, solve, report and write; returns the run and the pose file's path.
+
+    ``world``/``camera`` may be given (tests wrap the camera); by default they are built from
+    ``cfg``."""
+    from pushgrasp.control.config import PrimitiveConfig
+    from pushgrasp.control.motion import move_joints
+    from pushgrasp.kinematics.dh import fk
+    from pushgrasp.kinematics.ik import ik_nearest
+
+    calib = calibration_config(cfg)
+    world = world if world is not None else build_calibration_world(cfg, calib)
+    arm, cam = world.arm, camera if camera is not None else world.camera
+    motion = PrimitiveConfig(joint_velocity=calib.motion.max_velocity,
+                             joint_acceleration=calib.motion.max_acceleration,
+                             joint_jerk=calib.motion.max_jerk)
+    with arm, cam:
+        if cfg.initial_position is not None:
+            guess = np.asarray(list(cfg.initial_position), dtype=float)
+            if guess.shape != (3,):
+                raise ValueError(f"initial_position needs 3 values (x, y, z in m), got "
+                                 f"{list(cfg.initial_position)}")
+        else:
+            try:
+                guess = np.asarray(cam.pose, dtype=float)[:3, 3]
+            except Exception as exc:
+                raise ValueError(f"no camera pose to aim the board at ({exc}); give "
+                                 f"initial_position=[x,y,z], a rough camera position in metres"
+                                 ) from exc
+        log(f"[calibrate] {int(np.prod(calib.grid.counts))} grid poses, board facing "
+            f"{np.round(guess, 3).tolist()}")
+        run = calibrate(arm, cam, lambda q: move_joints(arm, q, motion), calib, guess,
+                        ik_nearest=ik_nearest, fk=fk, warn=_warn)
+        if motion.home_joints is not None:
+            move_joints(arm, np.asarray(motion.home_joints), motion)
+    log("[calibrate] residuals |p_base - T_base_cam(s p_cam)|:")
+    log(run.report())
+    path = write_camera_pose(str(cfg.output), run.result, intrinsics=cam.intrinsics, extra={
+        "robot": robot_backend(cfg), "n_planned": len(run.correspondences),
+        "n_skipped": sum(1 for c in run.correspondences if c.skipped)})
+    with np.printoptions(precision=5, suppress=True):
+        log(f"[calibrate] T_base_cam =\n{run.result.T_base_cam}\n[calibrate] depth_scale = "
+            f"{run.result.depth_scale:.5f}\n[calibrate] wrote {path}")
+    return run, path
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="calibrate")
+def main(cfg: DictConfig) -> None:
+    try:
+        run_calibration(cfg)
+    except CalibrationError as exc:
+        raise SystemExit(f"[calibrate] failed, nothing written: {exc}") from None
+
+
+if __name__ == "__main__":
+    main()
