@@ -20,7 +20,10 @@ import time
 import hydra
 from omegaconf import DictConfig
 
+from pushgrasp.apps.config import CONFIG_PATH, register
 from pushgrasp.benchmark import Measurement
+
+register()
 
 SUITES = {
     "kinematics": "pushgrasp.kinematics.bench",
@@ -66,7 +69,7 @@ def write_json_atomic(path: str, payload: dict) -> None:
     os.replace(tmp, path)
 
 
-@hydra.main(version_base="1.3", config_path="pkg://pushgrasp.conf", config_name="bench")
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="bench")
 def main(cfg: DictConfig) -> None:
     suite = str(cfg.suite)
     if suite != "all" and suite not in SUITES:

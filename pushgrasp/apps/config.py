@@ -1,7 +1,7 @@
 """The Hydra schema of every app: each room's config dataclass, registered in the ConfigStore.
 
 ``register()`` stores a structured schema per app (``train_schema``, ``eval_schema``,
-``demo_schema``) and one per robot backend (``schema/robot/sim``, ``schema/robot/real``). The
+``demo_schema``, ``bench_schema``) and one per robot backend (``schema/robot/sim``, ``schema/robot/real``). The
 app configs in ``pushgrasp/conf`` put their schema first in their defaults list, and pick the
 robot's schema by interpolating the robot choice::
 
@@ -136,12 +136,22 @@ class DemoAppConfig:
     output_dir: str | None = None
 
 
+@dataclass
+class BenchAppConfig:
+    """``pushgrasp-bench`` (``conf/bench.yaml``)."""
+
+    suite: str = "all"  # kinematics | sim | perception | learning | real | all
+    quick: bool = False  # fewer repetitions, for a smoke run
+    output: str = "bench.json"
+
+
 def register() -> None:
     """Store every schema in Hydra's ConfigStore (idempotent)."""
     cs = ConfigStore.instance()
     cs.store(name="train_schema", node=TrainAppConfig)
     cs.store(name="eval_schema", node=EvalAppConfig)
     cs.store(name="demo_schema", node=DemoAppConfig)
+    cs.store(name="bench_schema", node=BenchAppConfig)
     for name, schema in ROBOT_SCHEMAS.items():
         cs.store(group="schema/robot", name=name, node=schema)
 

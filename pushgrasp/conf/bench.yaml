@@ -1,4 +1,8 @@
 # pushgrasp-bench: which sub-benchmark to run and where the JSON goes.
+defaults:
+  - bench_schema
+  - _self_
+
 suite: all        # kinematics | sim | perception | learning | real | all
 quick: false      # true: fewer repetitions, for a smoke run
 output: bench.json

@@ -1,0 +1,111 @@
+"""End to end in the simulation: train the light preset a few iterations, evaluate, check report.
+
+The report's numbers are recomputed here from the episode log by hand-written counting (not by
+``learning.metrics``), and must agree with ``report.json`` and the ``report.md`` table.
+"""
+
+import json
+import os
+
+import cv2
+import pytest
+from hydra import compose, initialize_config_module
+
+from pushgrasp.apps.config import CONFIG_MODULE, register
+from pushgrasp.apps.eval import run_eval
+from pushgrasp.apps.plot import read_log
+from pushgrasp.apps.report import QMAP_SIZE
+from pushgrasp.apps.train import run_train
+
+register()
+
+TINY_MODEL = ["model=light", "model.light_channels=[8,16,16]", "model.head_channels=8",
+              "model.trunk_stride=8", "model.device=cpu"]
+
+
+def recompute(rows):
+    """Completion, eq. 46, eq. 47 and efficiency (%) of one scenario from its log rows."""
+    runs = {}
+    for r in rows:
+        runs.setdefault(r["run"], []).append(r)
+    completed, grasp_rates, efficiencies = 0, [], []
+    g_ok_all = p_ok_all = 0
+    for run_rows in runs.values():
+        run_rows.sort(key=lambda r: r["step"])
+        n = run_rows[0]["n_objects"]
+        fails = g_ok = p_ok = g_att = 0
+        used = []
+        for r in run_rows:
+            used.append(r)
+            ok_g = r["primitive"] == "grasp" and r["executed"] and r["grasp_success"]
+            ok_p = r["primitive"] == "push" and r["executed"] and r["change_detected"]
+            g_att += r["primitive"] == "grasp"
+            g_ok += ok_g
+            p_ok += ok_p
+            fails = 0 if (ok_g or ok_p) else fails + 1
+            if r["reset"] not in (None, "empty workspace"):
+                break
+            if r["objects_left"] == 0:
+                completed += 1
+                break
+            if fails > 10:
+                break
+        if g_att:
+            grasp_rates.append(100.0 * g_ok / g_att)
+        efficiencies.append(100.0 * min(g_ok, n - used[-1]["objects_left"]) / len(used))
+        g_ok_all += g_ok
+        p_ok_all += p_ok
+    return {"completion": 100.0 * completed / len(runs),
+            "grasp_success": sum(grasp_rates) / len(grasp_rates) if grasp_rates else None,
+            "grasp_to_push_ratio": 100.0 * g_ok_all / p_ok_all if p_ok_all else None,
+            "action_efficiency": sum(efficiencies) / len(efficiencies)}
+
+
+@pytest.mark.slow
+def test_train_then_evaluate_challenging_case(tmp_path):
+    train_dir = str(tmp_path / "train")
+    eval_dir = str(tmp_path / "eval")
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        tcfg = compose("train", overrides=[
+            *TINY_MODEL, "iterations=4", f"run_dir={train_dir}", "progress=false",
+            "plot_every=2", "trainer.checkpoint_every=2", "replay.capacity=16"])
+        run_train(tcfg)
+        ecfg = compose("eval", overrides=[
+            *TINY_MODEL, f"checkpoint={train_dir}", "scenarios=[challenging/00]", "runs=1",
+            "max_actions=6", "qmap_pngs=2", f"output_dir={eval_dir}", "progress=false"])
+        paths = run_eval(ecfg, eval_dir)
+
+    # the run directory: resolved config, log with one row per iteration, checkpoint, curves
+    assert os.path.isfile(os.path.join(train_dir, "config.yaml"))
+    logs = [f for f in os.listdir(train_dir) if f.endswith((".jsonl", ".csv"))]
+    assert logs, os.listdir(train_dir)
+    log_rows = read_log(os.path.join(train_dir, logs[0]))
+    assert len(log_rows) == 4
+    assert any(f.endswith(".pt") for _, _, fs in os.walk(train_dir) for f in fs)
+    curves = cv2.imread(os.path.join(train_dir, "learning_curves.png"))
+    assert curves is not None and curves.size > 0
+
+    # the report agrees with the episode log
+    rows = [json.loads(line) for line in open(paths["episodes"])]
+    assert rows and {r["scenario"] for r in rows} == {"challenging/00"}
+    assert len(rows) <= 6
+    report = json.load(open(paths["json"]))
+    got = report["scenarios"]["challenging/00"]["metrics"]
+    want = recompute(rows)
+    for key, value in want.items():
+        if value is None:
+            assert got[key] is None, key
+        else:
+            assert got[key] == pytest.approx(value), key
+    md = open(paths["markdown"]).read()
+    line = next(ln for ln in md.splitlines() if ln.startswith("| challenging/00 "))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[1] == f"{want['completion']:.1f} %"
+    assert "Table 3." in md and "eq. 46" in md
+
+    # Q-map PNGs of the expected size, not blank
+    pngs = report["meta"]["qmaps"]
+    assert len(pngs) == min(2, len(rows))
+    for p in pngs:
+        img = cv2.imread(os.path.join(eval_dir, p))
+        assert img is not None and img.shape == QMAP_SIZE + (3,) and img.std() > 1.0
