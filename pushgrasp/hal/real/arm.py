@@ -82,6 +82,11 @@ class UR5Arm(Arm):
         return dh.fk(self.joint_positions())
 
     @property
+    def joint_limits(self) -> np.ndarray:
+        """(6, 2) rad, the limits the safety layer enforces."""
+        return self.connection.guard.joint_limits.copy()
+
+    @property
     def protective_stop(self) -> str | None:
         """The latched stop reason, or None."""
         return self.connection.guard.stopped

@@ -270,6 +270,9 @@ class FakeURController:
         self.errors: list[str] = []
         self.messages: list[str] = []
         self.programs_started = 0
+        #: (controller time, kind, value): "program" (name), "rg2" (commanded width, m),
+        #: "fault" (kind), in order.
+        self.events: list[tuple[float, str, object]] = []
         self.trace: deque[tuple[float, np.ndarray]] = deque(maxlen=trace_length)
         self._program: _Program | None = None
         self._lock = threading.RLock()
@@ -391,6 +394,7 @@ class FakeURController:
 
     def _fire(self, kind: str) -> None:
         log.info("fake controller: injecting fault %s", kind)
+        self.events.append((self.timestamp, "fault", kind))
         if kind == "drop":
             self.drop_connections()
         elif kind == "protective_stop":
@@ -411,6 +415,11 @@ class FakeURController:
         self.runtime_state = runtime_state
 
     # -- state ----------------------------------------------------------------------------
+
+    def trace_since(self, t0: float = -1.0) -> list[tuple[float, np.ndarray]]:
+        """A copy of the joint trace ``(controller time, q)`` after ``t0`` (thread-safe)."""
+        with self._lock:
+            return [(t, q) for t, q in self.trace if t > t0]
 
     @property
     def tcp_pose(self) -> np.ndarray:
@@ -698,6 +707,11 @@ class FakeURController:
             self.scripts.append(text)
             try:
                 programs = parse_program(text)
+                for name, statements in programs:  # "compile": every function must exist
+                    for stmt in statements:
+                        if not hasattr(self, f"_do_{stmt.func.id}"):
+                            raise ScriptError(f"program {name}: unknown function "
+                                              f"{stmt.func.id}()")
             except ScriptError as exc:
                 self._script_error(str(exc))
                 return
@@ -707,6 +721,7 @@ class FakeURController:
                 prog.runner = self._run(prog)
                 self._program = prog
                 self.programs_started += 1
+                self.events.append((self.timestamp, "program", name))
                 self.runtime_state = rtde.RUNTIME_PLAYING
 
     def _script_error(self, text: str) -> None:
@@ -849,7 +864,11 @@ class FakeURController:
         self.digital_out = self.digital_out | (1 << bit) if value else \
             self.digital_out & ~(1 << bit)
         if bit == 16 and value != old:  # tool output 0 drives the RG2 (high = close)
-            self.rg2.command(0.0 if value else self.rg2.max_width)
+            self._rg2_command(0.0 if value else self.rg2.max_width)
+
+    def _rg2_command(self, width: float) -> None:
+        self.rg2.command(width)
+        self.events.append((self.timestamp, "rg2", self.rg2.target))
 
     def _do_set_tool_digital_out(self, n, b) -> None:
         if int(n) not in (0, 1):
@@ -880,7 +899,7 @@ class FakeURController:
                     popupmsg=True) -> Iterator[None]:
         if not 3.0 <= float(force) <= 40.0:
             raise ScriptError(f"rg_grip: force {force} N outside the RG2's 3-40 N")
-        self.rg2.command(float(width) / 1000.0)
+        self._rg2_command(float(width) / 1000.0)
         if blocking:
             yield  # the gripper starts moving on the next cycle
             while self.rg2.moving:

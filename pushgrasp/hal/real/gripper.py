@@ -35,7 +35,7 @@ from pushgrasp.hal.real.connection import URConnection
 
 log = logging.getLogger(__name__)
 
-REACHED_TOLERANCE = 0.002  # m
+REACHED_TOLERANCE = 0.001  # m
 RESPONSE_TIME = 0.5  # s the fingers may take to start moving
 
 

@@ -74,9 +74,11 @@ def fmt_pose(T_or_vector: np.ndarray | Sequence[float]) -> str:
     return "p[" + ", ".join(_num(v) for v in p) + "]"
 
 
-def movej(q: Sequence[float], a: float = 1.4, v: float = 1.05, t: float = 0.0,
+def movej(q: Sequence[float] | np.ndarray, a: float = 1.4, v: float = 1.05, t: float = 0.0,
           r: float = 0.0) -> str:
-    return f"movej({fmt_joints(q)}, a={_num(a)}, v={_num(v)}, t={_num(t)}, r={_num(r)})"
+    """Joint move to joints ``q`` (6,) or, given a 4x4 pose, to that pose (IK on the robot)."""
+    target = fmt_pose(q) if np.shape(q) == (4, 4) else fmt_joints(q)
+    return f"movej({target}, a={_num(a)}, v={_num(v)}, t={_num(t)}, r={_num(r)})"
 
 
 def movel(T: np.ndarray | Sequence[float], a: float = 1.2, v: float = 0.25, t: float = 0.0,
