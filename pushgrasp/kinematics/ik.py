@@ -39,10 +39,15 @@ Unreachable poses raise :class:`UnreachableError` with a ``reason``:
   ``|a2| - |a3| = 0.03275`` (rare: the two wrist branches put it ``2 d5`` apart);
 * ``"joint_limits"``: solutions exist but none is inside the joint limits (:func:`ik_nearest`).
 
-At the exact wrist singularity the solutions form a continuum in theta6; only the one with
-theta6 from the reference is returned (and its elbow reach decides). Points exactly on a reach
+At the exact wrist singularity the solutions form a continuum in theta6; the one with theta6 from
+the reference is returned, or, where the elbow cannot reach with that theta6, the one with the
+nearest theta6 that reaches (:func:`ik_batch` keeps the reference theta6 and marks the branch
+invalid instead). Points exactly on a reach
 boundary (elbow fully stretched, wrist centre on the d4 cylinder) are
 accepted within ``REACH_TOL``; the two branches then coincide and :func:`ik` keeps one copy.
+Near (not at) the wrist singularity theta6 is determined only to about ``1e-16 / |s5|`` rad; on a
+fully stretched or folded arm that rounding can move the wrist a hair beyond the reach, so there
+theta6 is moved (within that noise) back onto the reachable arc.
 """
 
 from __future__ import annotations
@@ -57,6 +62,8 @@ from pushgrasp.kinematics.dh import A2, A3, D1, D4, D5, D6, JOINT_LIMITS
 WRIST_SINGULAR_TOL = 1e-10
 #: Slack on the reach conditions (acos arguments up to 1 + REACH_TOL are clipped to 1).
 REACH_TOL = 1e-10
+#: Below this |sin theta5| a rounding-level change of theta6 may decide the elbow's reach.
+NEAR_SINGULAR_S5 = 1e-6
 #: A joint angle this far (rad) outside its limit counts as on it (and is clipped onto it).
 LIMIT_TOL = 1e-9
 #: Two solutions closer than this (max-abs, rad) are the same solution.
@@ -123,6 +130,40 @@ def _branches(a: float, tol: float = DUPLICATE_TOL) -> tuple[float, ...]:
     return (a, -a)
 
 
+def _singular_theta6(
+    q6_ref: float, wx: float, wy: float, wz: float, c1: float, s1: float, rows: list[list[float]]
+) -> float:
+    """theta6 at the wrist singularity: ``q6_ref`` if the elbow reaches from there, else the
+    nearest theta6 that makes it reach.
+
+    With axes 2, 3, 4 and 6 parallel the wrist-1 origin ``P14 = W + d5 (s6 Ex + c6 Ey)`` runs on
+    a circle of radius d5 around the planar wrist centre ``W`` as theta6 turns, so
+    ``|P14|^2 = K + rho cos(theta6 - phi)``; the reachable annulus ``(|a2|-|a3|, |a2|+|a3|)``
+    gives an interval of ``cos(theta6 - phi)``.
+    """
+    (r00, r01, _, _), (r10, r11, _, _), (r20, r21, _, _) = rows
+    Wx, Wy = c1 * wx + s1 * wy, wz - D1
+    Ex = (c1 * r00 + s1 * r10, r20)
+    Ey = (c1 * r01 + s1 * r11, r21)
+    px, py = Wx * Ex[0] + Wy * Ex[1], Wx * Ey[0] + Wy * Ey[1]
+    K = Wx * Wx + Wy * Wy + D5 * D5
+    rho = 2.0 * D5 * math.hypot(px, py)
+    if rho < 1e-12:  # W at the shoulder: the circle is centred there, theta6 does not matter
+        return q6_ref
+    phi = math.atan2(px, py)  # |P14|^2 = K + rho cos(theta6 - phi)
+    rmin2, rmax2 = (abs(A2) - abs(A3)) ** 2, (abs(A2) + abs(A3)) ** 2
+    lo, hi = (rmin2 - K) / rho, (rmax2 - K) / rho
+    if lo > 1.0 or hi < -1.0:
+        return q6_ref  # no theta6 reaches: the caller reports why
+    alpha = math.acos(min(1.0, hi))  # |theta6 - phi| must lie in [alpha, beta]
+    beta = math.acos(max(-1.0, lo))
+    delta = math.remainder(q6_ref - phi, _TWO_PI)
+    mag = min(beta, max(alpha, abs(delta)))
+    if mag == abs(delta):
+        return q6_ref
+    return phi + math.copysign(mag, delta if delta != 0.0 else 1.0)
+
+
 def _solve(rows: list[list[float]], q6_ref: float) -> list[tuple[float, ...]]:
     """All distinct solutions of eqs 5-24 for the checked pose rows ``rows``."""
     (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz) = rows
@@ -153,35 +194,44 @@ def _solve(rows: list[list[float]], q6_ref: float) -> list[tuple[float, ...]]:
         wrist_singular = abs_s5 < WRIST_SINGULAR_TOL
         for t5 in (a5,) if wrist_singular else (a5, -a5):
             if wrist_singular:
-                t6 = q6_ref
+                t6 = _singular_theta6(q6_ref, wx, wy, pz - D6 * r22, c1, s1, rows)
                 s5, c5 = 0.0, math.copysign(1.0, c5)
                 t5 = 0.0 if c5 > 0 else math.pi
             else:
                 s5 = abs_s5 if t5 > 0 else -abs_s5
                 t6 = math.atan2(-v / s5, u / s5)  # eq. 17
-            s6, c6 = math.sin(t6), math.cos(t6)
-            # wrist-1 origin: P04 = P05 + d5 (s6 x + c6 y), then in frame 1 (planar X, Y).
-            qx = wx + D5 * (s6 * r00 + c6 * r01)
-            qy = wy + D5 * (s6 * r10 + c6 * r11)
-            qz = pz - D6 * r22 + D5 * (s6 * r20 + c6 * r21) - D1
-            X = c1 * qx + s1 * qy
-            Y = qz
-            # theta234 from R14's first column: w = R (c5 c6, -c5 s6, -s5).
             c5 = math.cos(t5)
+            for retry in (False, True):
+                s6, c6 = math.sin(t6), math.cos(t6)
+                # wrist-1 origin: P04 = P05 + d5 (s6 x + c6 y), then in frame 1 (planar X, Y).
+                qx = wx + D5 * (s6 * r00 + c6 * r01)
+                qy = wy + D5 * (s6 * r10 + c6 * r11)
+                X = c1 * qx + s1 * qy
+                Y = pz - D6 * r22 + D5 * (s6 * r20 + c6 * r21) - D1
+                # eqs 18-20: elbow.
+                d2 = X * X + Y * Y
+                c3 = (d2 - _A2SQ_A3SQ) / _TWO_A2A3
+                if -1.0 - REACH_TOL <= c3 <= 1.0 + REACH_TOL:
+                    break
+                if not retry and not wrist_singular and abs_s5 < NEAR_SINGULAR_S5:
+                    # theta6 is only known to ~eps / |s5| here: move it within that noise onto
+                    # the reachable arc if that is what rounding took it off
+                    t6_reach = _singular_theta6(t6, wx, wy, pz - D6 * r22, c1, s1, rows)
+                    if abs(math.remainder(t6_reach - t6, _TWO_PI)) * abs_s5 < 1e-13:
+                        t6 = t6_reach
+                        continue
+                failures.append(("too_far" if c3 > 0 else "too_close", math.sqrt(d2)))
+                break
+            else:  # pragma: no cover - the loop always breaks
+                pass
+            if not -1.0 - REACH_TOL <= c3 <= 1.0 + REACH_TOL:
+                continue
+            # theta234 from R14's first column: w = R (c5 c6, -c5 s6, -s5).
             k1, k2 = c5 * c6, -c5 * s6
             w0 = r00 * k1 + r01 * k2 - r02 * s5
             w1 = r10 * k1 + r11 * k2 - r12 * s5
             w2 = r20 * k1 + r21 * k2 - r22 * s5
             t234 = math.atan2(w2, c1 * w0 + s1 * w1)
-            # eqs 18-20: elbow.
-            d2 = X * X + Y * Y
-            c3 = (d2 - _A2SQ_A3SQ) / _TWO_A2A3
-            if c3 > 1.0 + REACH_TOL:  # (2 a2 a3 > 0)
-                failures.append(("too_far", math.sqrt(d2)))
-                continue
-            if c3 < -1.0 - REACH_TOL:
-                failures.append(("too_close", math.sqrt(d2)))
-                continue
             a3 = math.acos(min(1.0, max(-1.0, c3)))
             for t3 in _branches(a3):
                 # eqs 21-23
