@@ -115,7 +115,7 @@ def test_packet_reader_random_bytes_give_protocol_errors_only(data, chunk):
     reader = rtde.PacketReader()
     try:
         for i in range(0, len(data), chunk):
-            for ptype, payload in reader.feed(data[i:i + chunk]):
+            for ptype, _payload in reader.feed(data[i:i + chunk]):
                 assert ptype in rtde.PACKET_TYPES
     except rtde.RTDEProtocolError as exc:
         assert "RTDE" in str(exc)

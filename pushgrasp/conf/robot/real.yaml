@@ -43,7 +43,7 @@ safety:
     - [0.0, 0.0, 0.0]
     - [0.0, 0.0, 0.20]
   max_joint_velocity: 3.15      # rad/s
-  max_joint_acceleration: 15.0  # rad/s^2
+  max_joint_acceleration: 40.0  # rad/s^2
   max_tcp_velocity: 2.5         # m/s, any tool point
   start_tolerance: 0.05         # rad between the arm and a trajectory's first sample
 gripper:

@@ -6,10 +6,11 @@ issue was silent:
 - ``rtde_frequency`` 125 Hz (the CB3 maximum; an e-Series streams 500 Hz).
 - Trajectories are sent as one generated URScript program of ``servoj`` lines at
   ``servo_rate`` (125 Hz by default; ``execute_mode: movej`` sends blended ``movej`` waypoints).
-- Speed caps default to the UR5 joint limit (pi rad/s), 15 rad/s^2 and a tool-point speed of
-  2.5 m/s: just above what ``control`` plans with its defaults (pi rad/s, 8 rad/s^2 jerk-limited
-  free moves; 0.5 m/s quintic lines), so the caps catch mistakes, not normal motion. Lower them
-  (and the primitives' speeds) on a real cell while trying things out.
+- Speed caps default to the UR5 joint limit (pi rad/s), 40 rad/s^2 and a tool-point speed of
+  2.5 m/s: just above what ``control`` plans with its defaults (pi rad/s and 20 rad/s^2 free
+  moves; straight lines peak near 28 rad/s^2 on the wrist), so the caps catch mistakes, not
+  normal motion. Lower them, together with the primitives' speeds, on a real cell while trying
+  things out.
 - The safe box bounds ``tool0`` and the RG2 fingertip point (``tool_points``, tool0 frame) in
   the base frame; the default keeps the tool above the table (z >= -0.01 m) within reach.
 - The RG2 width in ``tool_io`` mode is read from ``tool_analog_input0`` (the tool's first analog
@@ -63,7 +64,7 @@ class SafetyConfig:
         default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.20]]
     )
     max_joint_velocity: float = 3.15  # rad/s, per joint (UR5 limit pi, plus rounding)
-    max_joint_acceleration: float = 15.0  # rad/s^2, per joint
+    max_joint_acceleration: float = 40.0  # rad/s^2, per joint
     max_tcp_velocity: float = 2.5  # m/s, of any tool point
     #: Largest allowed gap (rad) between the measured joints and a trajectory's first sample.
     start_tolerance: float = 0.05
