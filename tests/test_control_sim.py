@@ -1,0 +1,92 @@
+"""The primitives in the MuJoCo cell: grasping a cube, an empty grasp, a push along theta."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pushgrasp.control import primitives
+from pushgrasp.control.config import PrimitiveConfig
+from pushgrasp.hal.sim.objects import ObjectSpec
+
+sim_world = pytest.importorskip("pushgrasp.hal.sim.world")
+
+CFG = PrimitiveConfig()
+N_ROT = 36
+
+
+@pytest.fixture(scope="module")
+def world():
+    return sim_world.SimWorld(seed=0)
+
+
+def _cube_state(world):
+    (T,) = world.scene.object_poses().values()
+    return T
+
+
+def test_isolated_cube_is_grasped_and_lifted_in_19_of_20_seeded_trials(world):
+    ws = world.workspace
+    successes = 0
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        x = rng.uniform(-0.60, -0.40)
+        y = rng.uniform(-0.12, 0.12)
+        yaw = rng.uniform(-math.pi, math.pi)
+        world.scene.place([ObjectSpec("cube", (0.9, 0.3, 0.2), (x, y, 0.026), (0, 0, yaw))])
+        T = _cube_state(world)
+        # what a policy would do: the pixel under the centre, the nearest of the 36 rotations to
+        # a face normal, the cube's top as the surface height
+        row, col = ws.xy_to_pixel(T[0, 3], T[1, 3])
+        gx, gy = ws.pixel_to_xy(row, col)
+        theta = round(yaw / (2 * math.pi / N_ROT)) * 2 * math.pi / N_ROT
+        ok = primitives.grasp(world.arm, world.gripper, gx, gy, T[2, 3] + 0.025, theta, ws, CFG)
+        lifted = _cube_state(world)[2, 3] > ws.z_table + 0.08
+        successes += bool(ok and lifted)
+        world.gripper.open()
+    assert successes >= 19, successes
+
+
+def test_grasp_on_empty_table_fails(world):
+    world.scene.place([ObjectSpec("cube", (0.2, 0.2, 0.9), (-0.65, -0.15, 0.026))])
+    before = _cube_state(world).copy()
+    ok = primitives.grasp(world.arm, world.gripper, -0.45, 0.10, 0.0, 0.5, world.workspace, CFG)
+    assert ok is False
+    assert world.gripper.width() < CFG.grasp_success_width
+    assert np.allclose(_cube_state(world)[:3, 3], before[:3, 3], atol=1e-3)  # nothing disturbed
+    assert world.scene.check_fault() is None
+
+
+@pytest.mark.parametrize("rotation", [0, 9, 21, 30])
+def test_push_moves_a_block_8_to_12_cm_along_theta(world, rotation):
+    theta = rotation * 2 * math.pi / N_ROT
+    d = np.array([math.cos(theta), math.sin(theta)])
+    centre = np.array([-0.50, 0.0])
+    world.scene.place([ObjectSpec("cube", (0.3, 0.8, 0.3), (*centre, 0.026), (0, 0, theta))])
+    p0 = _cube_state(world)[:2, 3].copy()
+    # start just behind the block: half the cube, the closed fingers' half thickness, 5 mm
+    start = p0 - (0.025 + 0.010 + 0.005) * d
+    tracking = []
+    execute = world.arm.execute
+
+    def tracked(trajectory):
+        execute(trajectory)
+        tracking.append(world.arm.last_tracking.max_tcp_error)
+
+    world.arm.execute = tracked
+    try:
+        res = primitives.push(world.arm, world.gripper, *start, 0.012, theta, world.workspace,
+                              CFG)
+    finally:
+        del world.arm.execute
+    world.scene.settle()
+    moved = _cube_state(world)[:2, 3] - p0
+    along = float(moved @ d)
+    across = float(abs(moved @ (-d[1], d[0])))
+    assert 0.08 <= along <= 0.12, (along, across)
+    assert across < 0.02
+    assert res.length == pytest.approx(0.10) and not res.clipped
+    assert tracking[2] <= 1e-3  # TCP tracking error during the push stroke (target <= 1 mm)
+    assert world.scene.check_fault() is None
