@@ -1,0 +1,317 @@
+"""The deep Q-learning agent: action selection, rewards, labels, loss and the target network.
+
+- Selection (eq. 40): the greedy action is the argmax over the push and the grasp Q maps
+  together (eqs 38-39 per primitive); ``grasp_only`` uses the grasp map alone. Exploration is
+  epsilon-greedy with ``epsilon_t = max(epsilon_start * epsilon_decay^t, epsilon_end)``. What a
+  random action is (the paper does not say): ``exploration: primitive`` (default, VPG's code)
+  picks the primitive at random and then that primitive's best pixel and rotation; ``uniform``
+  picks primitive, rotation and pixel uniformly. With ``grasp_only`` and ``primitive``
+  exploration there is nothing to randomise, as in VPG's grasping-only baseline.
+- Rewards (eqs 42-45): 1 for a successful grasp, 0.5 for a push after which a change was
+  detected (0 with ``no_push_reward``), otherwise 0; an action that was not executed earns 0.
+- Labels (eq. 34): ``y = r + gamma * max_a Q_target(s', a)``, the max over every pixel and
+  rotation of both primitives (grasp only with ``grasp_only``), computed by the target network
+  with parameters theta^-, which is a copy of the online network refreshed every
+  ``target_sync_every`` updates (C) and frozen in between. A transition after which the scene
+  was reset has no future term (``bootstrap_on_reset: false``).
+- Loss (eq. 41): Huber (quadratic below |Q - y| = 1) on the executed pixel and rotation only;
+  for a grasp optionally also on the rotation 180 degrees apart, which is the same parallel-jaw
+  grasp (VPG). No other pixel contributes, so no other output receives gradient. The batch loss
+  is the mean over transitions of ``w_i * (sum of the transition's Huber terms)`` with ``w_i`` the
+  importance weights of replay (1 when off).
+- Optimiser: SGD, lr 1e-4, momentum 0.9 (0 with ``sgd_no_momentum``), weight decay (see
+  ``learning.config``).
+
+Device and precision: CUDA when present (``device: auto``). ``precision: auto`` uses bf16
+autocast on CUDA and on CPUs with native bf16 (AMX / AVX-512 BF16), fp32 elsewhere: on the AVX2
+CPU of this project bf16 is emulated and about 4x slower than fp32 (``pushgrasp-bench
+learning``). The fp32 path is always available and ``tests/test_learning_agent.py`` checks that
+bf16 chooses the same action as fp32.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from contextlib import nullcontext
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from pushgrasp.learning.config import AblationConfig, AgentConfig, ModelConfig
+from pushgrasp.learning.networks import PRIMITIVES, PushGraspNet
+from pushgrasp.perception.normalize import NormalizationConfig, normalize_color, normalize_depth
+from pushgrasp.workcell import Action
+
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` -> CUDA when available, else CPU."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("model.device=cuda but no CUDA device is available; use device=auto or "
+                         "device=cpu")
+    return torch.device(name)
+
+
+def cpu_has_native_bf16() -> bool:
+    """True if this CPU runs bf16 matrix products natively (AMX tiles or AVX-512 BF16)."""
+    cpu = getattr(torch._C, "_cpu", None)
+    for probe in ("_is_amx_tile_supported", "_is_avx512_bf16_supported"):
+        fn = getattr(cpu, probe, None)
+        if fn is not None and fn():
+            return True
+    return False
+
+
+def resolve_precision(name: str, device: torch.device) -> torch.dtype | None:
+    """Autocast dtype for ``precision`` (None = fp32)."""
+    if name == "fp32":
+        return None
+    if name == "bf16":
+        return torch.bfloat16
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
+    return torch.bfloat16 if cpu_has_native_bf16() else None
+
+
+def resolve_channels_last(name: str) -> bool:
+    return name != "off"
+
+
+def reward(primitive: str, executed: bool, grasp_success: bool, change_detected: bool,
+           cfg: AgentConfig, ablation: AblationConfig) -> float:
+    """Eqs 42-45: grasp success 1; push with a detected change 0.5; otherwise 0."""
+    if not executed:
+        return 0.0
+    if primitive == "grasp":
+        return cfg.grasp_reward if grasp_success else 0.0
+    if ablation.no_push_reward:
+        return 0.0
+    return cfg.push_reward if change_detected else 0.0
+
+
+def huber(error: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
+    """Eq. 41 elementwise: 0.5 e^2 where |e| < delta, else delta (|e| - 0.5 delta)."""
+    a = error.abs()
+    return torch.where(a < delta, 0.5 * error * error, delta * (a - 0.5 * delta))
+
+
+@dataclass
+class Selection:
+    """An action, how it was chosen, and the Q maps it was chosen from."""
+
+    action: Action
+    explored: bool
+    epsilon: float
+    maps: dict[str, np.ndarray]  # primitive -> (36, H, W) float32
+
+
+@dataclass
+class LearnResult:
+    loss: float
+    q_values: np.ndarray  # Q(s, a) of each transition before the step
+    td_errors: np.ndarray  # |y - Q(s, a)| (eq. 35), before the step
+
+
+class Agent:
+    """Online and target Q-networks with their optimiser."""
+
+    def __init__(self, model: ModelConfig, agent: AgentConfig | None = None,
+                 ablation: AblationConfig | None = None,
+                 normalization: NormalizationConfig | None = None,
+                 heightmap_size: int = 224, seed: int = 0) -> None:
+        self.model_cfg, self.cfg = model, agent or AgentConfig()
+        self.ablation = ablation or AblationConfig()
+        self.norm = normalization or NormalizationConfig()
+        model.validate()
+        self.cfg.validate()
+        if self.norm.mode != "fixed":
+            raise ValueError("the Q-networks need normalize.mode=fixed (constant statistics); "
+                             f"got {self.norm.mode!r}")
+        self.size = heightmap_size
+        self.device = resolve_device(model.device)
+        self.amp_dtype = resolve_precision(model.precision, self.device)
+        pad_color = normalize_color(np.zeros((1, 1, 3), np.uint8), self.norm)[0, 0]
+        pad_depth = float(normalize_depth(np.zeros((1, 1), np.float32), self.norm)[0, 0])
+        gen_state = torch.random.get_rng_state()
+        torch.manual_seed(seed)  # the networks' initial weights follow the run's seed
+        self.online = PushGraspNet(model, heightmap_size, pad_color.tolist(), pad_depth)
+        torch.random.set_rng_state(gen_state)
+        self.online.to(self.device)
+        self.online.set_channels_last(resolve_channels_last(model.channels_last))
+        self.target = copy.deepcopy(self.online)
+        self.target.requires_grad_(False)
+        self.target.eval()
+        momentum = 0.0 if self.ablation.sgd_no_momentum else self.cfg.momentum
+        self.optimizer = torch.optim.SGD(self.online.parameters(), lr=self.cfg.learning_rate,
+                                         momentum=momentum, weight_decay=self.cfg.weight_decay)
+        self.updates = 0  # optimiser steps taken
+        self.target_version = 0  # number of target syncs; labels cached per version
+
+    # -- inputs -----------------------------------------------------------------------------
+    @property
+    def primitives(self) -> tuple[str, ...]:
+        return ("grasp",) if self.ablation.grasp_only else PRIMITIVES
+
+    def inputs(self, color: np.ndarray, height: np.ndarray) -> torch.Tensor:
+        """Normalised network input (B, 4, H, W) from uint8 colour (B?, H, W, 3) and height (m)."""
+        color, height = np.asarray(color), np.asarray(height, dtype=np.float32)
+        if color.ndim == 3:
+            color, height = color[None], height[None]
+        if color.shape[1:3] != (self.size, self.size) or height.shape[1:] != (self.size,
+                                                                                self.size):
+            raise ValueError(f"heightmaps must be {self.size} x {self.size}; got colour "
+                             f"{color.shape[1:3]} and height {height.shape[1:]}")
+        c = torch.from_numpy(normalize_color(color, self.norm)).permute(0, 3, 1, 2)
+        d = torch.from_numpy(normalize_depth(height, self.norm))[:, None]
+        return torch.cat([c, d], 1).to(self.device)
+
+    def _autocast(self):
+        if self.amp_dtype is None:
+            return nullcontext()
+        return torch.autocast(self.device.type, dtype=self.amp_dtype)
+
+    # -- acting -----------------------------------------------------------------------------
+    @torch.no_grad()
+    def q_maps(self, color: np.ndarray, height: np.ndarray, network: str = "online"
+               ) -> dict[str, torch.Tensor]:
+        """Q maps (36, H, W) per primitive of one heightmap, from the online or target net."""
+        net = self.online if network == "online" else self.target
+        was_training = net.training
+        net.eval()
+        x = self.inputs(color, height)
+        with self._autocast():
+            maps = net(x, self.primitives)
+        net.train(was_training)
+        return {p: m.float() for p, m in maps.items()}
+
+    def epsilon(self, iteration: int) -> float:
+        c = self.cfg
+        return max(c.epsilon_start * c.epsilon_decay ** iteration, c.epsilon_end)
+
+    def greedy(self, maps: dict[str, torch.Tensor]) -> Action:
+        """Eq. 40: the pixel, rotation and primitive of the largest Q over the given maps."""
+        best: Action | None = None
+        for p, m in maps.items():
+            flat = int(torch.argmax(m))
+            r, rem = divmod(flat, m.shape[1] * m.shape[2])
+            row, col = divmod(rem, m.shape[2])
+            q = float(m.reshape(-1)[flat])
+            if best is None or q > best.q_value:
+                best = Action(p, r, row, col, q)
+        assert best is not None
+        return best
+
+    def select(self, color: np.ndarray, height: np.ndarray, iteration: int,
+               rng: np.random.Generator, explore: bool = True) -> Selection:
+        """Epsilon-greedy action at ``iteration`` (``explore=False``: greedy, epsilon 0)."""
+        maps = self.q_maps(color, height)
+        eps = self.epsilon(iteration) if explore else 0.0
+        explored = bool(explore and rng.random() < eps)
+        if not explored:
+            action = self.greedy(maps)
+        elif self.cfg.exploration == "primitive":
+            p = self.primitives[int(rng.integers(len(self.primitives)))]
+            action = self.greedy({p: maps[p]})
+        else:
+            p = self.primitives[int(rng.integers(len(self.primitives)))]
+            r = int(rng.integers(self.model_cfg.num_rotations))
+            row, col = (int(v) for v in rng.integers(self.size, size=2))
+            action = Action(p, r, row, col, float(maps[p][r, row, col]))
+        return Selection(action, explored, eps, {p: m.cpu().numpy() for p, m in maps.items()})
+
+    # -- learning ---------------------------------------------------------------------------
+    def next_values(self, colors: np.ndarray, heights: np.ndarray) -> np.ndarray:
+        """max_a Q_target(s', a) over both primitives, every rotation and pixel, per state."""
+        colors, heights = np.asarray(colors), np.asarray(heights)
+        if colors.ndim == 3:
+            colors, heights = colors[None], heights[None]
+        out = np.empty(len(colors), np.float64)
+        for i in range(len(colors)):
+            maps = self.q_maps(colors[i], heights[i], network="target")
+            out[i] = max(float(m.max()) for m in maps.values())
+        return out
+
+    def labels(self, rewards: Sequence[float], next_values: Sequence[float],
+               done: Sequence[bool]) -> np.ndarray:
+        """Eq. 34: y = r + gamma * max_a Q_target(s', a); y = r where the episode ended."""
+        r = np.asarray(rewards, np.float64)
+        nv = np.asarray(next_values, np.float64)
+        d = np.asarray(done, bool) & (not self.cfg.bootstrap_on_reset)
+        return r + np.where(d, 0.0, self.cfg.gamma * nv)
+
+    def loss_terms(self, color: np.ndarray, height: np.ndarray, primitive: Sequence[int],
+                   rotation: Sequence[int], row: Sequence[int], col: Sequence[int],
+                   labels: Sequence[float]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(Huber sum per transition (B,), Q(s, a) at the executed rotation (B,)) on the online net.
+
+        ``primitive``: 0 push, 1 grasp. Differentiable: only the executed pixels enter.
+        """
+        x = self.inputs(color, height)
+        b = x.shape[0]
+        k = self.model_cfg.num_rotations
+        prim = torch.as_tensor(np.asarray(primitive), dtype=torch.long)
+        rot = torch.as_tensor(np.asarray(rotation), dtype=torch.long)
+        rows = torch.as_tensor(np.asarray(row), dtype=torch.long)
+        cols = torch.as_tensor(np.asarray(col), dtype=torch.long)
+        y = torch.as_tensor(np.asarray(labels), dtype=torch.float32, device=self.device)
+        per = torch.zeros(b, device=self.device)
+        q_exec = torch.zeros(b, device=self.device)
+        for code, name in enumerate(PRIMITIVES):
+            sel = (prim == code).nonzero().view(-1)
+            if sel.numel() == 0:
+                continue
+            net = self.online.net(name)
+            sym = name == "grasp" and self.cfg.grasp_symmetric_loss
+            idx = torch.cat([sel, sel]) if sym else sel
+            rr = torch.cat([rot[sel], (rot[sel] + k // 2) % k]) if sym else rot[sel]
+            with self._autocast():
+                q = net.q_at(x[idx.to(self.device)], rr, rows[idx], cols[idx]).float()
+            m = sel.numel()
+            terms = huber(q - y[idx.to(self.device)], self.cfg.huber_delta)
+            dev_sel = sel.to(self.device)
+            per = per.index_add(0, dev_sel, terms[:m] + (terms[m:] if sym else 0.0))
+            q_exec = q_exec.index_add(0, dev_sel, q[:m])
+        return per, q_exec
+
+    def learn(self, color: np.ndarray, height: np.ndarray, primitive: Sequence[int],
+              rotation: Sequence[int], row: Sequence[int], col: Sequence[int],
+              labels: Sequence[float], weights: Sequence[float] | None = None) -> LearnResult:
+        """One SGD step on a batch of transitions with labels y; syncs the target every C steps."""
+        self.online.train()
+        per, q = self.loss_terms(color, height, primitive, rotation, row, col, labels)
+        w = torch.ones_like(per) if weights is None else torch.as_tensor(
+            np.asarray(weights), dtype=torch.float32, device=self.device)
+        loss = (w * per).mean()
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"training loss is {float(loss)}; lower agent.learning_rate "
+                                     "or check the heightmaps for NaN")
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.updates += 1
+        if self.updates % self.cfg.target_sync_every == 0:
+            self.sync_target()
+        qn = q.detach().cpu().numpy().astype(np.float64)
+        return LearnResult(float(loss.detach()), qn, np.abs(np.asarray(labels, np.float64) - qn))
+
+    def sync_target(self) -> None:
+        """theta^- <- theta."""
+        self.target.load_state_dict(self.online.state_dict())
+        self.target_version += 1
+
+    # -- checkpointing ----------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"online": self.online.state_dict(), "target": self.target.state_dict(),
+                "optimizer": self.optimizer.state_dict(), "updates": self.updates,
+                "target_version": self.target_version}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.online.load_state_dict(state["online"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = int(state["updates"])
+        self.target_version = int(state["target_version"])
+

@@ -1,0 +1,216 @@
+"""Configuration of the learner, as dataclasses whose fields mirror the yaml files exactly.
+
+- ``ModelConfig``    <- ``conf/model/{paper,light}.yaml``   (the Q-networks and where they run)
+- ``AblationConfig`` <- ``conf/ablation/{full,grasp_only,no_push_reward,sgd_no_momentum}.yaml``
+- ``AgentConfig``    <- the ``agent:`` section of the training config (DQN hyperparameters)
+- ``ReplayConfig``   <- the ``replay:`` section (prioritized replay, eqs 36-37)
+- ``TrainerConfig``  <- the ``trainer:`` section (the loop of section 3.4.6)
+
+``LearningConfig`` bundles the five for callers that build a :class:`~pushgrasp.learning.trainer.
+Trainer` from one object. Every ``validate()`` raises ``ValueError`` naming the bad key and the
+allowed values, so a typo fails at start-up rather than deep inside torch.
+
+Choices where the paper is silent or ambiguous (each is a config key):
+
+- ``weight_decay`` default 2e-5 (VPG's code). The paper prints "2^-5" (= 0.03125) next to VPG's
+  learning rate 1e-4, momentum 0.9 and discount 0.5, all identical to VPG, so "2^-5" is read as a
+  typesetting of VPG's 2e-5; 0.03125 is available as ``weight_decay: 0.03125``.
+- ``epsilon_decay`` default 0.99946: the paper decays exploration "from 0.5 to 0.1" over its 3000
+  training iterations, and 0.5 * 0.99946^3000 = 0.1. VPG's rate is 0.9998 (reaches 0.1 only after
+  8000 iterations).
+- ``target_sync_every`` default 50 updates (the paper names C but gives no value; 3000 iterations
+  make 60 syncs).
+- ``alpha`` 0.7 (Schaul et al.'s rank-based setting); importance weights off (``beta: 0``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+TRUNKS = ("densenet121", "light")
+BATCHNORM_MODES = ("per_image", "batch")
+DEVICES = ("auto", "cpu", "cuda")
+PRECISIONS = ("auto", "fp32", "bf16")
+SWITCHES = ("auto", "on", "off")
+EXPLORATION = ("primitive", "uniform")
+LOG_FORMATS = ("jsonl", "csv")
+STORAGE = ("memory", "memmap")
+
+
+def _choice(section: str, key: str, value: object, allowed: tuple) -> None:
+    if value not in allowed:
+        raise ValueError(f"{section}.{key}={value!r} is not allowed; choose one of {list(allowed)}")
+
+
+def _positive(section: str, key: str, value: float, allow_zero: bool = False) -> None:
+    if value < 0 or (value == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{section}.{key} must be {bound}, got {value}")
+
+
+@dataclass
+class ModelConfig:
+    """The push and grasp Q-networks of section 3.4.2 (see ``learning.networks``)."""
+
+    name: str = "paper"
+    trunk: str = "densenet121"  # densenet121 (the paper) | light (a small FCN for CPUs)
+    pretrained_weights: str | None = None  # local state-dict file for the trunks; never downloaded
+    trunk_scale: float = 0.5  # heightmap resampled by this before the trunks (1, 0.5, 0.25, ...)
+    trunk_stride: int = 16  # output stride of a trunk (densenet121: 8, 16, 32; light: 2^k)
+    light_channels: list[int] = field(default_factory=lambda: [16, 32, 64])
+    head_channels: int = 64  # width of the first 1x1 conv of the head (VPG: 64)
+    batchnorm: str = "per_image"  # per_image (train-mode BN at batch 1, as VPG) | batch
+    num_rotations: int = 36
+    rotation_chunk: int = 36  # rotations per batched trunk call (36 = all in one tensor op)
+    device: str = "auto"  # auto (CUDA when present) | cpu | cuda
+    precision: str = "auto"  # auto | fp32 | bf16 (autocast); auto = bf16 on CUDA / AMX CPUs
+    channels_last: str = "auto"  # auto | on | off
+
+    def validate(self) -> None:
+        s = "model"
+        _choice(s, "trunk", self.trunk, TRUNKS)
+        _choice(s, "batchnorm", self.batchnorm, BATCHNORM_MODES)
+        _choice(s, "device", self.device, DEVICES)
+        _choice(s, "precision", self.precision, PRECISIONS)
+        _choice(s, "channels_last", self.channels_last, SWITCHES)
+        inv = 1.0 / self.trunk_scale if self.trunk_scale > 0 else 0.0
+        if not (0 < self.trunk_scale <= 1) or abs(inv - round(inv)) > 1e-9 or \
+                (round(inv) & (round(inv) - 1)) != 0:
+            raise ValueError(f"model.trunk_scale must be 1, 0.5, 0.25, ... (1/2^k), got "
+                             f"{self.trunk_scale}")
+        if self.trunk_stride < 1 or (self.trunk_stride & (self.trunk_stride - 1)) != 0:
+            raise ValueError(f"model.trunk_stride must be a power of two, got {self.trunk_stride}")
+        if self.trunk == "densenet121" and self.trunk_stride not in (8, 16, 32):
+            raise ValueError(f"model.trunk_stride={self.trunk_stride} with trunk=densenet121: "
+                             "choose 8, 16 or 32 (by dropping transition pools)")
+        if self.trunk == "light":
+            n_strided = self.trunk_stride.bit_length() - 1
+            if not self.light_channels or n_strided > len(self.light_channels):
+                raise ValueError(f"model.light_channels={list(self.light_channels)} has too few "
+                                 f"layers for trunk_stride={self.trunk_stride}")
+        _positive(s, "head_channels", self.head_channels)
+        if self.num_rotations < 1 or self.num_rotations % 2:
+            raise ValueError(f"model.num_rotations must be a positive even number, got "
+                             f"{self.num_rotations}")
+        _positive(s, "rotation_chunk", self.rotation_chunk)
+
+
+@dataclass
+class AblationConfig:
+    """The paper's ablations (Fig. 14) as switches; ``full`` has all three off."""
+
+    name: str = "full"
+    grasp_only: bool = False  # select and learn with the grasp network alone
+    no_push_reward: bool = False  # a push earns 0 even when it changes the scene
+    sgd_no_momentum: bool = False  # plain SGD (momentum 0)
+
+    def validate(self) -> None:
+        pass
+
+
+@dataclass
+class AgentConfig:
+    """Deep Q-learning hyperparameters (eqs 34, 35, 40-45)."""
+
+    gamma: float = 0.5  # discount of the future term, eq. 34
+    learning_rate: float = 1.0e-4
+    momentum: float = 0.9
+    weight_decay: float = 2.0e-5  # VPG; the paper prints 2^-5 (see module docstring)
+    epsilon_start: float = 0.5
+    epsilon_end: float = 0.1
+    epsilon_decay: float = 0.99946  # per iteration: eps_t = max(start * decay^t, end)
+    exploration: str = "primitive"  # primitive (VPG: random primitive, its best pixel) | uniform
+    target_sync_every: int = 50  # C: updates between target-network syncs
+    huber_delta: float = 1.0  # eq. 41 switches from quadratic to linear at |error| = 1
+    grasp_symmetric_loss: bool = True  # also train the grasp at theta + 180 deg (same grasp)
+    grasp_reward: float = 1.0  # eq. 42
+    push_reward: float = 0.5  # eq. 43
+    bootstrap_on_reset: bool = False  # False: y = r when the scene is reset after the action
+
+    def validate(self) -> None:
+        s = "agent"
+        if not 0 <= self.gamma < 1:
+            raise ValueError(f"agent.gamma must be in [0, 1), got {self.gamma}")
+        _positive(s, "learning_rate", self.learning_rate)
+        _positive(s, "momentum", self.momentum, allow_zero=True)
+        _positive(s, "weight_decay", self.weight_decay, allow_zero=True)
+        for key in ("epsilon_start", "epsilon_end"):
+            v = getattr(self, key)
+            if not 0 <= v <= 1:
+                raise ValueError(f"agent.{key} must be in [0, 1], got {v}")
+        if not 0 < self.epsilon_decay <= 1:
+            raise ValueError(f"agent.epsilon_decay must be in (0, 1], got {self.epsilon_decay}")
+        _choice(s, "exploration", self.exploration, EXPLORATION)
+        if self.target_sync_every < 1:
+            raise ValueError(f"agent.target_sync_every must be >= 1, got "
+                             f"{self.target_sync_every}")
+        _positive(s, "huber_delta", self.huber_delta)
+
+
+@dataclass
+class ReplayConfig:
+    """Rank-based prioritized experience replay (eqs 36-37)."""
+
+    capacity: int = 10000  # transitions kept; the oldest is dropped first
+    alpha: float = 0.7  # prioritization exponent of eq. 36 (0 = uniform)
+    beta: float = 0.0  # importance-weight exponent; 0 = no importance weights
+    batch_size: int = 1  # replayed transitions learned from per iteration, besides the new one
+    storage: str = "memory"  # memory | memmap (files under memmap_dir)
+    memmap_dir: str | None = None
+
+    def validate(self) -> None:
+        s = "replay"
+        if self.capacity < 2:
+            raise ValueError(f"replay.capacity must be >= 2, got {self.capacity}")
+        _positive(s, "alpha", self.alpha, allow_zero=True)
+        _positive(s, "beta", self.beta, allow_zero=True)
+        _positive(s, "batch_size", self.batch_size, allow_zero=True)
+        _choice(s, "storage", self.storage, STORAGE)
+        if self.storage == "memmap" and not self.memmap_dir:
+            raise ValueError("replay.storage=memmap needs replay.memmap_dir (a directory path)")
+
+
+@dataclass
+class TrainerConfig:
+    """The training loop of section 3.4.6."""
+
+    iterations: int = 3000  # the paper's training length
+    seed: int = 0
+    run_dir: str = "."  # log and checkpoints are written here
+    log_format: str = "jsonl"  # jsonl | csv
+    checkpoint_every: int = 50  # K: iterations between checkpoints (and one on Ctrl-C / the end)
+    resume: bool = False  # continue from run_dir/checkpoint.pt
+    n_objects: int | None = None  # objects per scene reset (None: the workcell's default, 10)
+    no_change_reset: int = 10  # reset after this many consecutive actions without change
+
+    def validate(self) -> None:
+        s = "trainer"
+        if self.iterations < 0:
+            raise ValueError(f"trainer.iterations must be >= 0, got {self.iterations}")
+        _choice(s, "log_format", self.log_format, LOG_FORMATS)
+        if self.checkpoint_every < 1:
+            raise ValueError(f"trainer.checkpoint_every must be >= 1, got "
+                             f"{self.checkpoint_every}")
+        if self.no_change_reset < 1:
+            raise ValueError(f"trainer.no_change_reset must be >= 1, got {self.no_change_reset}")
+
+
+@dataclass
+class LearningConfig:
+    """Everything the learner needs, in one object."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    ablation: AblationConfig = field(default_factory=AblationConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    trainer: TrainerConfig = field(default_factory=TrainerConfig)
+
+    def validate(self) -> None:
+        for part in (self.model, self.ablation, self.agent, self.replay, self.trainer):
+            part.validate()
+
+
+def light_model() -> ModelConfig:
+    """The ``light`` preset (mirrors ``conf/model/light.yaml``)."""
+    return ModelConfig(name="light", trunk="light", trunk_scale=0.5, trunk_stride=8,
+                       light_channels=[16, 32, 64], head_channels=32)

@@ -1,0 +1,373 @@
+"""The push and grasp Q-networks of section 3.4.2, over 36 rotations in batched tensor ops.
+
+One :class:`PrimitiveQNet` per primitive (push, grasp), as in the paper: a colour trunk and a
+depth trunk (DenseNet-121 by default), features concatenated channel-wise, two BN-ReLU-conv
+blocks (VPG's head: BN-ReLU-1x1 conv to 64, BN-ReLU-1x1 conv to 1), then bilinear upsampling to
+the heightmap. The heightmap is turned to the 36 orientations *before* the trunks and each
+output turned back, as VPG does, but all rotations go through the trunks as one batch and every
+rotation/resampling is one ``grid_sample`` over that batch: no Python loop over rotations.
+
+Geometry (documented because the issue leaves it open):
+
+- The action at rotation ``r`` has direction ``theta = r * 2 pi / 36`` in the base frame, i.e.
+  ``(d col, d row) = (cos theta, sin theta)`` on the heightmap. The trunks see a canvas whose
+  +x (column) axis is that direction: ``canvas(u) = heightmap(R(theta) u)`` about the centre.
+  So Q for rotation r of a heightmap equals Q for rotation 0 of the heightmap turned by
+  ``-theta`` (``tests/test_learning_networks.py`` checks it), within interpolation error.
+- The canvas is the heightmap resampled by ``trunk_scale`` and zero-padded (black, height 0 in
+  raw units; the padding value is passed in normalised units) to a square that holds the
+  heightmap at any angle: side ``ceil(224 * sqrt 2 * scale / stride) * stride``, 160 for scale
+  0.5. Downsampling is a box filter (average pooling, then an exact 2x2 bilinear average), so
+  no aliasing. VPG instead *upscales* 2x and pads to 640: 16x our pixels per trunk call.
+- Turning back and bilinear upsampling are one resampling (``grid_sample`` from the trunk's
+  output grid to the 224 x 224 heightmap grid), with the trunk's half-pixel offset
+  (``Trunk.offset``) corrected so Q pixel (row, col) refers to the same place at every rotation.
+  For a training update only the executed pixels are resampled (``PrimitiveQNet.q_at``).
+
+Why these sizes (measured on the 2-core AVX2 CPU of this project, no AMX, so bf16 autocast is
+emulated and about 4x *slower* than fp32): DenseNet-121 features cost 2.9 GFLOP per 160 x 160
+image, about 64 ms fp32; 36 rotations x 2 primitives x 2 trunks = 144 images. VPG's 640 x 640
+input is 16x that. The paper preset keeps the paper's four DenseNet-121 trunks and drops the last
+transition pool (``trunk_stride: 16``, no parameters change, so ImageNet weights still load),
+giving a 10 x 10 grid of 32 heightmap-pixel (6.4 cm) cells, upsampled bilinearly; the light
+preset is a three-layer FCN at stride 8 (20 x 20 cells of 1.6 cm). ``pushgrasp-bench learning``
+measures both against VPG's batch-1 loop.
+
+Batch normalisation (``batchnorm``): ``per_image`` (default) normalises each image by its own
+statistics with the BN's learned scale and shift, which is exactly train-mode BatchNorm at batch
+1, what VPG's code runs at every forward pass. It keeps the 36 rotations of one batch independent
+of each other (a batch-statistics BN would mix them and break the rotation equivariance) and
+makes acting and learning see the same function. ``batch`` is ordinary BatchNorm.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from pushgrasp.learning.config import ModelConfig
+
+PRIMITIVES = ("push", "grasp")
+OUT_POOL = 4  # heightmap pixels per cell of the grid Q is turned back on, before upsampling
+
+
+class PerImageBatchNorm2d(nn.BatchNorm2d):
+    """BatchNorm2d normalising each image by its own mean/variance (= train-mode BN at batch 1).
+
+    Same parameters and buffers as ``nn.BatchNorm2d`` (state dicts load either way); the running
+    statistics are kept but unused.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        xs = x.float() if x.dtype in (torch.bfloat16, torch.float16) else x
+        var, mean = torch.var_mean(xs, dim=(2, 3), keepdim=True, correction=0)
+        scale = torch.rsqrt(var + self.eps) * self.weight.view(1, -1, 1, 1)
+        shift = self.bias.view(1, -1, 1, 1) - mean * scale
+        return (x * scale.to(x.dtype) + shift.to(x.dtype))
+
+
+def _use_per_image_bn(module: nn.Module) -> nn.Module:
+    """Replace every ``nn.BatchNorm2d`` in ``module`` by :class:`PerImageBatchNorm2d`, in place."""
+    for name, child in module.named_children():
+        if isinstance(child, nn.BatchNorm2d) and not isinstance(child, PerImageBatchNorm2d):
+            new = PerImageBatchNorm2d(child.num_features, eps=child.eps, momentum=child.momentum)
+            new.load_state_dict(child.state_dict())
+            setattr(module, name, new)
+        else:
+            _use_per_image_bn(child)
+    return module
+
+
+class Trunk(nn.Module):
+    """A fully convolutional feature extractor: (B, 3, S, S) -> (B, C, S/stride, S/stride).
+
+    ``offset``: canvas pixels by which output cell j's centre (at ``stride * j + c``) differs
+    from the centre that an align_corners=False resampling assumes (``stride*j + (stride-1)/2``).
+    """
+
+    out_channels: int
+    stride: int
+    offset: float
+
+
+class DenseNetTrunk(Trunk):
+    """torchvision's DenseNet-121 ``features`` (random init), transition pools dropped per stride.
+
+    Stem (7x7 conv s2, 3x3 max pool s2) maps output j to input 4j; each kept 2x2 average pool
+    adds a half pixel, so cell j sits at ``stride*j + stride/2 - 2``: offset -1.5 canvas pixels
+    at strides 8, 16 and 32.
+    """
+
+    def __init__(self, stride: int = 32) -> None:
+        super().__init__()
+        import torchvision
+
+        features = torchvision.models.densenet121(weights=None).features
+        drop = {32: (), 16: ("transition3",), 8: ("transition3", "transition2")}[stride]
+        for name in drop:
+            getattr(features, name).pool = nn.Identity()
+        self.features = features
+        self.out_channels, self.stride, self.offset = 1024, stride, -1.5
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.features(x)
+
+    def load_pretrained(self, path: str) -> None:
+        """Load a local torchvision DenseNet-121 state dict (whole model or ``features`` only)."""
+        state = _load_state_dict_file(path)
+        # old torchvision checkpoints name 'norm.1' what is now 'norm1' (as torchvision remaps)
+        pattern = re.compile(r"^(.*denselayer\d+\.(?:norm|relu|conv))\.((?:[12])\.(?:weight|bias|"
+                             r"running_mean|running_var))$")
+        fixed = {}
+        for key, value in state.items():
+            m = pattern.match(key)
+            key = m.group(1) + m.group(2) if m else key
+            if key.startswith("classifier."):
+                continue
+            fixed[key[len("features."):] if key.startswith("features.") else key] = value
+        missing, unexpected = self.features.load_state_dict(fixed, strict=False)
+        missing = [k for k in missing if not k.endswith("num_batches_tracked")]
+        if missing or unexpected:
+            raise ValueError(f"model.pretrained_weights={path!r} is not a DenseNet-121 state dict: "
+                             f"missing {missing[:5]}, unexpected {unexpected[:5]}")
+
+
+class LightTrunk(Trunk):
+    """A small FCN for CPUs: 3x3 conv-BN-ReLU layers, the first log2(stride) with stride 2.
+
+    Every stride-2 layer (pad 1) maps output j to input 2j, so cell j sits at ``stride*j``:
+    offset -(stride - 1)/2.
+    """
+
+    def __init__(self, channels: Sequence[int] = (16, 32, 64), stride: int = 8) -> None:
+        super().__init__()
+        n_strided = stride.bit_length() - 1
+        layers: list[nn.Module] = []
+        c_in = 3
+        for i, c in enumerate(channels):
+            layers += [nn.Conv2d(c_in, c, 3, stride=2 if i < n_strided else 1, padding=1,
+                                 bias=False), nn.BatchNorm2d(c), nn.ReLU(inplace=True)]
+            c_in = c
+        self.features = nn.Sequential(*layers)
+        self.out_channels, self.stride = c_in, stride
+        self.offset = -(stride - 1) / 2.0
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.features(x)
+
+    def load_pretrained(self, path: str) -> None:
+        state = _load_state_dict_file(path)
+        state = {k[len("features."):] if k.startswith("features.") else k: v
+                 for k, v in state.items()}
+        try:
+            self.features.load_state_dict(state)
+        except RuntimeError as exc:
+            raise ValueError(f"model.pretrained_weights={path!r} does not fit the light trunk "
+                             f"({exc})") from None
+
+
+def _load_state_dict_file(path: str) -> dict[str, torch.Tensor]:
+    path = os.path.expanduser(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"model.pretrained_weights={path!r}: no such file (give a local "
+                                "state-dict file; nothing is downloaded)")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"model.pretrained_weights={path!r} could not be read as a torch state "
+                         f"dict: {exc}") from None
+    if isinstance(state, dict) and "state_dict" in state and isinstance(state["state_dict"], dict):
+        state = state["state_dict"]
+    if not isinstance(state, dict):
+        raise ValueError(f"model.pretrained_weights={path!r} holds a {type(state).__name__}, "
+                         "not a state dict")
+    return state
+
+
+def make_trunk(cfg: ModelConfig) -> Trunk:
+    """The trunk named by ``cfg.trunk``, with ``cfg.batchnorm`` and ``cfg.pretrained_weights``."""
+    if cfg.trunk == "densenet121":
+        trunk: Trunk = DenseNetTrunk(cfg.trunk_stride)
+    elif cfg.trunk == "light":
+        trunk = LightTrunk(cfg.light_channels, cfg.trunk_stride)
+    else:
+        raise ValueError(f"model.trunk={cfg.trunk!r} is unknown; choose densenet121 or light")
+    if cfg.pretrained_weights:
+        trunk.load_pretrained(cfg.pretrained_weights)  # type: ignore[attr-defined]
+    if cfg.batchnorm == "per_image":
+        _use_per_image_bn(trunk)
+    return trunk
+
+
+def canvas_size(size: int, scale: float, stride: int) -> int:
+    """Side of the square trunk input that holds a ``size`` heightmap at any angle, at ``scale``."""
+    return int(math.ceil(size * math.sqrt(2.0) * scale / stride - 1e-9)) * stride
+
+
+def rotation_matrices(angles: torch.Tensor) -> torch.Tensor:
+    """(B, 2, 2) rotation matrices in (x = column, y = row) coordinates."""
+    c, s = torch.cos(angles), torch.sin(angles)
+    return torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
+
+
+class PrimitiveQNet(nn.Module):
+    """Q-network of one primitive: colour and depth trunks, concatenation, head, resampling."""
+
+    def __init__(self, cfg: ModelConfig, heightmap_size: int = 224,
+                 pad_color: Sequence[float] = (0.0, 0.0, 0.0), pad_depth: float = 0.0) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.size = heightmap_size
+        self.color_trunk = make_trunk(cfg)
+        self.depth_trunk = make_trunk(cfg)
+        feat = self.color_trunk.out_channels + self.depth_trunk.out_channels
+        hc = cfg.head_channels
+        self.head = nn.Sequential(
+            nn.BatchNorm2d(feat), nn.ReLU(inplace=True), nn.Conv2d(feat, hc, 1, bias=False),
+            nn.BatchNorm2d(hc), nn.ReLU(inplace=True), nn.Conv2d(hc, 1, 1, bias=True))
+        if cfg.batchnorm == "per_image":
+            _use_per_image_bn(self.head)
+        self.stride = self.color_trunk.stride
+        self.canvas = canvas_size(heightmap_size, cfg.trunk_scale, self.stride)
+        self.pool = max(1, int(round(1.0 / cfg.trunk_scale)) // 2)
+        if heightmap_size % self.pool:
+            raise ValueError(f"heightmap size {heightmap_size} is not divisible by the "
+                             f"downsampling factor {self.pool} of model.trunk_scale="
+                             f"{cfg.trunk_scale}")
+        pad = torch.tensor([*pad_color, pad_depth], dtype=torch.float32).view(1, 4, 1, 1)
+        self.register_buffer("pad", pad, persistent=False)
+        self.channels_last = False
+
+    # -- geometry ---------------------------------------------------------------------------
+    @property
+    def side(self) -> float:
+        """Side of the canvas in heightmap pixels."""
+        return self.canvas / self.cfg.trunk_scale
+
+    def angles(self, rotations: torch.Tensor) -> torch.Tensor:
+        return rotations.to(torch.float32) * (2.0 * math.pi / self.cfg.num_rotations)
+
+    def rotate_in(self, x: torch.Tensor, rotations: torch.Tensor) -> torch.Tensor:
+        """(B or 1, 4, H, W) normalised heightmaps -> (B, 4, S, S) canvases turned per rotation."""
+        b = rotations.shape[0]
+        if self.pool > 1:
+            x = F.avg_pool2d(x, self.pool)
+        x = x - self.pad
+        if x.shape[0] == 1 and b > 1:
+            x = x.expand(b, -1, -1, -1)
+        rot = rotation_matrices(self.angles(rotations).to(x.device))
+        theta = torch.cat([rot * (self.side / self.size), torch.zeros(b, 2, 1, device=x.device)],
+                          dim=2)
+        grid = F.affine_grid(theta, [b, 4, self.canvas, self.canvas], align_corners=False)
+        return F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros",
+                             align_corners=False) + self.pad
+
+    def _out_theta(self, rotations: torch.Tensor, device: torch.device) -> torch.Tensor:
+        """Affine maps from heightmap coordinates to the trunk output grid, per rotation."""
+        rot_t = rotation_matrices(self.angles(rotations).to(device)).transpose(1, 2)
+        shift = -2.0 * self.color_trunk.offset / self.canvas
+        trans = torch.full((rotations.shape[0], 2, 1), shift, device=device)
+        return torch.cat([rot_t * (self.size / self.side), trans], dim=2)
+
+    def rotate_out(self, q: torch.Tensor, rotations: torch.Tensor) -> torch.Tensor:
+        """(B, 1, h, w) trunk-grid Q -> (B, H, W) Q on the heightmap grid.
+
+        Turned back by ``grid_sample`` onto a grid ``OUT_POOL`` times coarser than the heightmap
+        (still finer than the trunk grid), then upsampled bilinearly (separable, cheap): VPG's
+        order (turn back, then upsample), at a fraction of a full-resolution ``grid_sample``.
+        """
+        b = rotations.shape[0]
+        n = self.size // OUT_POOL
+        grid = F.affine_grid(self._out_theta(rotations, q.device), [b, 1, n, n],
+                             align_corners=False)
+        coarse = F.grid_sample(q, grid, mode="bilinear", padding_mode="border",
+                               align_corners=False)
+        return F.interpolate(coarse, size=(self.size, self.size), mode="bilinear",
+                             align_corners=False)[:, 0]
+
+    def sample_out(self, q: torch.Tensor, rotations: torch.Tensor, rows: torch.Tensor,
+                   cols: torch.Tensor) -> torch.Tensor:
+        """Q at pixels (rows[i], cols[i]) of map i, (B,): ``rotate_out`` at one pixel each."""
+        b, n, dev = rotations.shape[0], self.size // OUT_POOL, q.device
+
+        def taps(idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+            # F.interpolate(align_corners=False): source = (dst + 0.5) / factor - 0.5, >= 0
+            src = ((idx.to(dev, torch.float32) + 0.5) / OUT_POOL - 0.5).clamp_min(0.0)
+            lo = src.floor().clamp(max=n - 1)
+            hi = (lo + 1).clamp(max=n - 1)
+            return lo, hi, src - lo
+
+        r0, r1, fr = taps(rows)
+        c0, c1, fc = taps(cols)
+        rr = torch.stack([r0, r0, r1, r1], 1)  # (B, 4) coarse-grid rows of the four taps
+        cc = torch.stack([c0, c1, c0, c1], 1)
+        wts = torch.stack([(1 - fr) * (1 - fc), (1 - fr) * fc, fr * (1 - fc), fr * fc], 1)
+        v = torch.stack([(2 * cc + 1) / n - 1, (2 * rr + 1) / n - 1], -1)  # (B, 4, 2)
+        theta = self._out_theta(rotations, dev)
+        w = torch.einsum("bij,bkj->bki", theta[:, :, :2], v) + theta[:, None, :, 2]
+        vals = F.grid_sample(q, w.view(b, 1, 4, 2), mode="bilinear", padding_mode="border",
+                             align_corners=False).view(b, 4)
+        return (vals * wts).sum(1)
+
+    # -- forward ----------------------------------------------------------------------------
+    def trunk_q(self, canvases: torch.Tensor) -> torch.Tensor:
+        """(B, 4, S, S) canvases -> (B, 1, h, w) Q on the trunk grid, float32."""
+        color = canvases[:, :3]
+        depth = canvases[:, 3:4].expand(-1, 3, -1, -1)  # depth copied to 3 channels (VPG)
+        if self.channels_last:
+            color = color.contiguous(memory_format=torch.channels_last)
+            depth = depth.contiguous(memory_format=torch.channels_last)
+        feats = torch.cat([self.color_trunk(color), self.depth_trunk(depth)], dim=1)
+        return self.head(feats).float()
+
+    def forward(self, x: torch.Tensor, rotations: torch.Tensor | None = None) -> torch.Tensor:
+        """Q maps of one heightmap ``x`` (1, 4, H, W) at ``rotations`` (default all): (R, H, W)."""
+        if rotations is None:
+            rotations = torch.arange(self.cfg.num_rotations, device=x.device)
+        out = []
+        for chunk in torch.split(rotations, self.cfg.rotation_chunk):
+            out.append(self.rotate_out(self.trunk_q(self.rotate_in(x, chunk)), chunk))
+        return out[0] if len(out) == 1 else torch.cat(out)
+
+    def q_at(self, x: torch.Tensor, rotations: torch.Tensor, rows: torch.Tensor,
+             cols: torch.Tensor) -> torch.Tensor:
+        """Q of heightmaps ``x`` (B, 4, H, W) at one (rotation, row, col) each: (B,).
+
+        The same function as ``forward(x[i:i+1])[rotation, row, col]``, computing the trunks at the
+        given rotation only (a training update needs no other).
+        """
+        return self.sample_out(self.trunk_q(self.rotate_in(x, rotations)), rotations, rows, cols)
+
+
+class PushGraspNet(nn.Module):
+    """The two Q-networks, push (phi_p) and grasp (phi_g)."""
+
+    def __init__(self, cfg: ModelConfig, heightmap_size: int = 224,
+                 pad_color: Sequence[float] = (0.0, 0.0, 0.0), pad_depth: float = 0.0) -> None:
+        super().__init__()
+        cfg.validate()
+        self.cfg = cfg
+        self.push = PrimitiveQNet(cfg, heightmap_size, pad_color, pad_depth)
+        self.grasp = PrimitiveQNet(cfg, heightmap_size, pad_color, pad_depth)
+
+    def net(self, primitive: str) -> PrimitiveQNet:
+        if primitive not in PRIMITIVES:
+            raise ValueError(f"primitive must be one of {PRIMITIVES}, got {primitive!r}")
+        return self.push if primitive == "push" else self.grasp
+
+    def set_channels_last(self, on: bool) -> None:
+        for net in (self.push, self.grasp):
+            net.channels_last = on
+        if on:
+            self.to(memory_format=torch.channels_last)
+
+    def forward(self, x: torch.Tensor, primitives: Sequence[str] = PRIMITIVES
+                ) -> dict[str, torch.Tensor]:
+        """Q maps (36, H, W) of one normalised heightmap ``x`` (1, 4, H, W) per primitive."""
+        return {p: self.net(p)(x) for p in primitives}

@@ -1,0 +1,320 @@
+"""The training loop of section 3.4.6 over a :class:`pushgrasp.workcell.Workcell`.
+
+One iteration: observe s_t (kept from the previous iteration), select a_t (eq. 40,
+epsilon-greedy), execute it, observe s_t+1, detect change (``perception.change``; a successful
+grasp counts as a change, as in VPG), reward (eqs 42-45), label (eq. 34, target network), store
+the transition in replay, and take one SGD step on the new transition plus ``replay.batch_size``
+replayed ones (eqs 36-37), whose priorities are then updated with their new |TD errors|. The
+scene is reset when ``workcell.needs_reset()`` gives a reason (empty workspace, object or arm out
+of the workspace, a fault) or after ``no_change_reset`` consecutive actions without change.
+
+Labels of replayed transitions are cached with the target network's version and recomputed only
+after a target sync, so they always equal eq. 34 with the current theta^-.
+
+Log: one row per iteration in ``run_dir/log.jsonl`` (or ``log.csv``), fields ``LOG_FIELDS``:
+the action (primitive, pixel row/col, rotation, its Q), whether it was a random one, reward,
+grasp success, change detected, label and loss of the update, epsilon, the scene-reset reason,
+and the seconds spent in the workcell executing (sim or robot), in perception (observe and change
+detection) and in the networks (selection, labels and the update).
+
+Checkpoints (``run_dir/checkpoint.pt``, see ``learning.checkpoint``) every ``checkpoint_every``
+iterations, at the end, and on Ctrl-C (SIGINT: the current iteration finishes, a checkpoint is
+written, ``run`` returns; a second Ctrl-C aborts at once without one). ``resume: true`` reloads
+networks, target network, optimiser, replay, RNG states and counters, drops log rows written
+after the checkpoint, and continues with the next iteration, so the log has neither gap nor
+duplicate. The scene itself cannot be checkpointed: a resumed run starts from a fresh
+``workcell.reset()``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import os
+import signal
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from pushgrasp.learning.agent import Agent, reward
+from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from pushgrasp.learning.config import LearningConfig
+from pushgrasp.learning.replay import ReplayBuffer
+from pushgrasp.perception.change import ChangeConfig, change_detected
+from pushgrasp.perception.normalize import NormalizationConfig
+
+LOG_FIELDS = (
+    "iteration", "scene", "primitive", "row", "col", "rotation", "q_value", "explored",
+    "executed", "reward", "grasp_success", "change_detected", "label", "loss", "td_error",
+    "epsilon", "objects_left", "reset_reason", "fault", "seconds_sim", "seconds_perception",
+    "seconds_network", "seconds_total",
+)
+NO_CHANGE = "no change"
+
+
+class RunLog:
+    """Append-only per-iteration log, JSONL or CSV, truncatable to a checkpoint on resume."""
+
+    def __init__(self, path: str, fmt: str) -> None:
+        self.path, self.fmt = path, fmt
+
+    def rows(self) -> list[dict]:
+        if not os.path.exists(self.path):
+            return []
+        with open(self.path, newline="") as f:
+            text = f.read()
+        if self.fmt == "jsonl":
+            out = []
+            for line in text.splitlines():
+                try:
+                    out.append(json.loads(line))
+                except json.JSONDecodeError:  # a line cut short by a kill
+                    break
+            return out
+        rows = list(csv.DictReader(io.StringIO(text)))
+        return [r for r in rows if None not in r.values()]  # drop a cut-short last line
+
+    def truncate(self, iterations: int) -> None:
+        """Keep the rows of iterations < ``iterations`` only (atomic rewrite)."""
+        keep = [r for r in self.rows() if int(r["iteration"]) < iterations]
+        directory = os.path.dirname(os.path.abspath(self.path))
+        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
+        with os.fdopen(fd, "w", newline="") as f:
+            if self.fmt == "jsonl":
+                for r in keep:
+                    f.write(json.dumps(r) + "\n")
+            else:
+                w = csv.DictWriter(f, fieldnames=LOG_FIELDS)
+                w.writeheader()
+                w.writerows(keep)
+        os.replace(tmp, self.path)
+
+    def append(self, row: dict) -> None:
+        new = not os.path.exists(self.path) or os.path.getsize(self.path) == 0
+        with open(self.path, "a", newline="") as f:
+            if self.fmt == "jsonl":
+                f.write(json.dumps(row) + "\n")
+            else:
+                w = csv.DictWriter(f, fieldnames=LOG_FIELDS)
+                if new:
+                    w.writeheader()
+                w.writerow(row)
+
+
+@dataclass
+class TrainSummary:
+    iterations: int  # iterations completed in total (including earlier runs when resumed)
+    interrupted: bool  # stopped by Ctrl-C
+    log_path: str
+    checkpoint_path: str
+
+
+def _plain(obj: Any) -> Any:
+    """Dataclass / OmegaConf node -> plain dict for the checkpoint."""
+    if dataclasses.is_dataclass(obj):
+        return dataclasses.asdict(obj)
+    try:
+        from omegaconf import OmegaConf
+
+        return OmegaConf.to_container(obj, resolve=True)
+    except Exception:
+        return dict(obj)
+
+
+class Trainer:
+    """Deep Q-learning of pushing and grasping over one workcell.
+
+    ``workcell`` offers ``observe()``, ``execute(action, heightmaps)``, ``objects_left()``,
+    ``needs_reset()`` and ``reset(n_objects)``. ``callback(row)`` is called after every iteration
+    with its log row (a progress bar hook). ``change_fn(prev, cur, cfg)`` defaults to
+    ``perception.change.change_detected``.
+    """
+
+    def __init__(self, cfg: LearningConfig, workcell: Any,
+                 normalization: NormalizationConfig | None = None,
+                 change: ChangeConfig | None = None,
+                 change_fn: Callable[[Any, Any, Any], bool] | None = None,
+                 callback: Callable[[dict], None] | None = None) -> None:
+        cfg.validate()
+        self.cfg, self.workcell = cfg, workcell
+        self.change_cfg = change or ChangeConfig()
+        self.change_fn = change_fn or change_detected
+        self.callback = callback
+        tc = cfg.trainer
+        size = workcell.workspace.shape[0] if hasattr(workcell, "workspace") else 224
+        self.agent = Agent(cfg.model, cfg.agent, cfg.ablation, normalization,
+                           heightmap_size=size, seed=tc.seed)
+        self.replay = ReplayBuffer(cfg.replay, (size, size))
+        self.rng = np.random.default_rng(tc.seed)
+        self.iteration = 0
+        self.scene = 0
+        self.no_change_streak = 0
+        os.makedirs(tc.run_dir, exist_ok=True)
+        self.checkpoint_path = os.path.join(tc.run_dir, "checkpoint.pt")
+        self.log = RunLog(os.path.join(tc.run_dir, f"log.{tc.log_format}"), tc.log_format)
+        self._stop = False
+        if tc.resume:
+            self._resume()
+        elif os.path.exists(self.log.path) and os.path.getsize(self.log.path) > 0:
+            raise FileExistsError(f"{self.log.path} exists; set trainer.resume=true to continue "
+                                  "that run, or choose a new trainer.run_dir")
+
+    # -- checkpoints ------------------------------------------------------------------------
+    def checkpoint(self) -> None:
+        """Write the full learner state atomically to ``run_dir/checkpoint.pt``."""
+        save_checkpoint(self.checkpoint_path, {
+            "config": {"model": _plain(self.cfg.model), "ablation": _plain(self.cfg.ablation),
+                       "agent": _plain(self.cfg.agent), "replay": _plain(self.cfg.replay)},
+            "agent": self.agent.state_dict(),
+            "replay": self.replay.state_dict(),
+            "trainer": {"iteration": self.iteration, "scene": self.scene,
+                        "no_change_streak": self.no_change_streak,
+                        "numpy_rng": self.rng.bit_generator.state,
+                        "torch_rng": torch.get_rng_state()},
+        })
+
+    def _resume(self) -> None:
+        payload = load_checkpoint(self.checkpoint_path)
+        saved = payload.get("config", {}).get("model", {})
+        mine = _plain(self.cfg.model)
+        differ = [k for k in ("trunk", "trunk_scale", "trunk_stride", "light_channels",
+                              "head_channels", "num_rotations", "batchnorm")
+                  if k in saved and saved[k] != mine[k]]
+        if differ:
+            raise CheckpointError(f"checkpoint {self.checkpoint_path!r} was trained with other "
+                                  f"model settings {[(k, saved[k]) for k in differ]}; resume "
+                                  "with the same model config")
+        try:
+            self.agent.load_state_dict(payload["agent"])
+            self.replay.load_state_dict(payload["replay"])
+        except (KeyError, RuntimeError, ValueError) as exc:
+            raise CheckpointError(f"checkpoint {self.checkpoint_path!r} does not fit this run's "
+                                  f"config: {exc}") from None
+        t = payload["trainer"]
+        self.iteration, self.scene = int(t["iteration"]), int(t["scene"])
+        self.no_change_streak = int(t["no_change_streak"])
+        self.rng.bit_generator.state = t["numpy_rng"]
+        torch.set_rng_state(t["torch_rng"])
+        self.log.truncate(self.iteration)
+
+    # -- the loop ---------------------------------------------------------------------------
+    def _labels_for(self, indices: np.ndarray) -> np.ndarray:
+        """Eq. 34 labels of replayed slots under the current target network (cached)."""
+        b = self.replay.get(indices)
+        stale = b.label_version != self.agent.target_version
+        labels = b.label.astype(np.float64)
+        if stale.any():
+            live = stale & ~b.done
+            nv = np.zeros(len(indices))
+            if live.any():
+                nv[live] = self.agent.next_values(b.next_color[live], b.next_height[live])
+            fresh = self.agent.labels(b.reward, nv, b.done)
+            labels[stale] = fresh[stale]
+            self.replay.set_labels(indices[stale], labels[stale], self.agent.target_version)
+        return labels
+
+    def step(self, state: Any) -> tuple[dict, Any]:
+        """Run one iteration from heightmaps ``state``; returns (log row, next state)."""
+        t_start = time.perf_counter()
+        agent, wc, it = self.agent, self.workcell, self.iteration
+        t0 = time.perf_counter()
+        sel = agent.select(state.color, state.height, it, self.rng)
+        t_net = time.perf_counter() - t0
+        action = sel.action
+        outcome = wc.execute(action, state)
+        t0 = time.perf_counter()
+        nxt = wc.observe()
+        changed = bool(outcome.grasp_success) or bool(outcome.executed and self.change_fn(
+            state, nxt, self.change_cfg))
+        t_perc = time.perf_counter() - t0
+        r = reward(action.primitive, outcome.executed, outcome.grasp_success, changed,
+                   self.cfg.agent, self.cfg.ablation)
+        self.no_change_streak = 0 if changed else self.no_change_streak + 1
+        reason = wc.needs_reset()
+        if reason is None and self.no_change_streak >= self.cfg.trainer.no_change_reset:
+            reason = NO_CHANGE
+        done = reason is not None
+
+        t0 = time.perf_counter()
+        nv = 0.0 if done else float(agent.next_values(nxt.color, nxt.height)[0])
+        label = float(agent.labels([r], [nv], [done])[0])
+        new = self.replay.add(state.color, state.height, action.primitive, action.rotation,
+                              action.row, action.col, r, nxt.color, nxt.height, done, label,
+                              agent.target_version)
+        replayed, weights = self.replay.sample(self.cfg.replay.batch_size, self.rng,
+                                               exclude=[new])
+        idx = np.concatenate([[new], replayed]).astype(np.int64)
+        w = np.concatenate([[1.0], weights])
+        labels = np.concatenate([[label], self._labels_for(replayed)]) if replayed.size else \
+            np.array([label])
+        b = self.replay.get(idx)
+        b.color[0], b.height[0] = state.color, state.height  # the exact, unquantised state
+        result = agent.learn(b.color, b.height, b.primitive, b.rotation, b.row, b.col, labels, w)
+        self.replay.update_priorities(idx, result.td_errors)
+        t_net += time.perf_counter() - t0
+
+        row = {
+            "iteration": it, "scene": self.scene, "primitive": action.primitive,
+            "row": int(action.row), "col": int(action.col), "rotation": int(action.rotation),
+            "q_value": float(action.q_value), "explored": sel.explored,
+            "executed": bool(outcome.executed), "reward": r,
+            "grasp_success": bool(outcome.grasp_success), "change_detected": changed,
+            "label": label, "loss": result.loss, "td_error": float(result.td_errors[0]),
+            "epsilon": sel.epsilon, "objects_left": wc.objects_left(), "reset_reason": reason,
+            "fault": outcome.fault, "seconds_sim": float(outcome.seconds),
+            "seconds_perception": t_perc, "seconds_network": t_net, "seconds_total": 0.0,
+        }
+        if reason is not None:
+            wc.reset(self.cfg.trainer.n_objects)
+            nxt = wc.observe()
+            self.no_change_streak = 0
+            self.scene += 1
+        row["seconds_total"] = time.perf_counter() - t_start
+        return row, nxt
+
+    def _on_sigint(self, signum, frame) -> None:  # noqa: ARG002
+        if self._stop:  # second Ctrl-C: give up at once
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            raise KeyboardInterrupt
+        self._stop = True
+        print("[train] Ctrl-C: finishing this iteration, then writing a checkpoint "
+              "(Ctrl-C again to abort without one)", flush=True)
+
+    def request_stop(self) -> None:
+        """Stop after the current iteration, as Ctrl-C does."""
+        self._stop = True
+
+    def run(self, iterations: int | None = None) -> TrainSummary:
+        """Train until ``iterations`` (default ``trainer.iterations``) in total, or Ctrl-C."""
+        total = self.cfg.trainer.iterations if iterations is None else iterations
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, self._on_sigint) if main else None
+        interrupted = False
+        try:
+            self.workcell.reset(self.cfg.trainer.n_objects)
+            state = self.workcell.observe()
+            self.no_change_streak = 0
+            while self.iteration < total:
+                row, state = self.step(state)
+                self.log.append(row)
+                self.iteration += 1
+                if self.callback is not None:
+                    self.callback(row)
+                if self._stop:
+                    interrupted = True
+                    break
+                if self.iteration % self.cfg.trainer.checkpoint_every == 0:
+                    self.checkpoint()
+            self.checkpoint()
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+        return TrainSummary(self.iteration, interrupted, self.log.path, self.checkpoint_path)
