@@ -8,11 +8,11 @@
 Both return a :class:`Trajectory` (``duration``, ``at(t) -> (q, qd, qdd)``, ``sample(dt)``), which
 satisfies ``hal.interfaces.JointTrajectory``; ``at`` clamps ``t`` to ``[0, duration]``.
 
-Choices where the paper is silent: the quintic is evaluated in normalised time ``tau = t / T``
-(better conditioned than raw powers of ``t``; :attr:`QuinticTrajectory.coefficients` gives the
-``c_0 .. c_5`` of eq. 30). Default limits: the UR5 joint speed limit pi rad/s, the URScript
-``movej`` default acceleration 1.4 rad/s^2, and a jerk of 14 rad/s^3 (acceleration ramps in
-0.1 s); all three are per-joint configurable.
+Choices where the paper is silent: the quintic is evaluated in normalised time ``tau = t / T``,
+from the nearer end (better conditioned than raw powers of ``t``;
+:attr:`QuinticTrajectory.coefficients` gives the ``c_0 .. c_5`` of eq. 30). Default limits:
+the UR5 joint speed limit pi rad/s, the URScript ``movej`` default acceleration 1.4 rad/s^2, and
+a jerk of 14 rad/s^3 (acceleration ramps in 0.1 s); all three are per-joint configurable.
 """
 
 from __future__ import annotations
@@ -94,11 +94,43 @@ class Trajectory(abc.ABC):
         return self.at(self.duration)[0]
 
 
-class QuinticTrajectory(Trajectory):
-    """Per-joint fifth-order polynomial (eq. 30) with its derivatives (eqs 31-32)."""
+def _quintic_coefficients(
+    p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray, a0: np.ndarray, a1: np.ndarray
+) -> np.ndarray:
+    """Coefficients (6, joints) on tau in [0, 1] for normalised boundary values (v, a scaled by
+    T, T^2): the unique quintic with those six conditions (eqs 30-32 with t = tau T)."""
+    h = p1 - p0
+    return np.stack(
+        [
+            p0,
+            v0,
+            0.5 * a0,
+            10 * h - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
+            -15 * h + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
+            6 * h - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1,
+        ]
+    )
 
-    def __init__(self, b: np.ndarray, duration: float) -> None:
-        self._b = b  # (6 coefficients, 6 joints) in normalised time tau = t / T
+
+def _horner(b: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    b0, b1, b2, b3, b4, b5 = b
+    q = b0 + x * (b1 + x * (b2 + x * (b3 + x * (b4 + x * b5))))
+    dq = b1 + x * (2 * b2 + x * (3 * b3 + x * (4 * b4 + x * 5 * b5)))
+    ddq = 2 * b2 + x * (6 * b3 + x * (12 * b4 + x * 20 * b5))
+    return q, dq, ddq
+
+
+class QuinticTrajectory(Trajectory):
+    """Per-joint fifth-order polynomial (eq. 30) with its derivatives (eqs 31-32).
+
+    Evaluated from the nearer end: the first half from ``t = 0``, the second half as the same
+    polynomial expanded about ``t = T`` (coefficients of the time-reversed problem), so both
+    boundary states are reproduced to rounding whatever the duration.
+    """
+
+    def __init__(self, b: np.ndarray, b_reverse: np.ndarray, duration: float) -> None:
+        self._b = b  # (6 coefficients, 6 joints) in tau = t / T
+        self._br = b_reverse  # the same polynomial in s = 1 - tau
         self._T = duration
 
     @property
@@ -117,10 +149,12 @@ class QuinticTrajectory(Trajectory):
     def _eval_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         T = self._T
         tau = np.clip(np.asarray(t, dtype=np.float64) / T, 0.0, 1.0)[:, None]
-        b0, b1, b2, b3, b4, b5 = self._b
-        q = b0 + tau * (b1 + tau * (b2 + tau * (b3 + tau * (b4 + tau * b5))))
-        dq = b1 + tau * (2 * b2 + tau * (3 * b3 + tau * (4 * b4 + tau * 5 * b5)))
-        ddq = 2 * b2 + tau * (6 * b3 + tau * (12 * b4 + tau * 20 * b5))
+        q, dq, ddq = _horner(self._b, tau)
+        qr, dqr, ddqr = _horner(self._br, 1.0 - tau)
+        late = tau > 0.5
+        q = np.where(late, qr, q)
+        dq = np.where(late, -dqr, dq)
+        ddq = np.where(late, ddqr, ddq)
         return q, dq / T, ddq / (T * T)
 
 
@@ -141,18 +175,9 @@ def quintic(
     p0, p1 = _vec("q0", q0), _vec("q1", q1)
     v0, v1 = _vec("qd0", qd0) * T, _vec("qd1", qd1) * T
     a0, a1 = _vec("qdd0", qdd0) * T * T, _vec("qdd1", qdd1) * T * T
-    h = p1 - p0
-    b = np.stack(
-        [
-            p0,
-            v0,
-            0.5 * a0,
-            10 * h - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
-            -15 * h + 8 * v0 + 7 * v1 + 1.5 * a0 - a1,
-            6 * h - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1,
-        ]
-    )
-    return QuinticTrajectory(b, T)
+    forward = _quintic_coefficients(p0, p1, v0, v1, a0, a1)
+    reverse = _quintic_coefficients(p1, p0, -v1, -v0, a1, a0)
+    return QuinticTrajectory(forward, reverse, T)
 
 
 @dataclass(frozen=True)
