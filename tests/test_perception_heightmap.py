@@ -89,8 +89,8 @@ def test_row_follows_y_and_col_follows_x(frames):
 
 def test_other_camera_pose_gives_the_same_heightmap(frames):
     boxes, frame_a, frame_b = frames
-    ha = heightmaps(frame_a, WS, fill="border").height
-    hb = heightmaps(frame_b, WS, fill="border").height
+    ha = heightmaps(frame_a, WS, fill="border_min").height
+    hb = heightmaps(frame_b, WS, fill="border_min").height
     truth = true_heightmap(WS, boxes)
     # Away from the 1-pixel band around each footprint edge, both views agree with truth (and
     # hence with each other) to 2 mm, shadows included.
@@ -136,15 +136,15 @@ def test_fill_modes_on_missing_depth_and_on_shadows(frames):
         assert not hm.valid[r, c], "the knocked-out patch must leave a hole"
         assert (hm.height >= 0).all()
     assert results["zero"].height[r, c] == 0.0
-    assert abs(results["border"].height[r, c] - BOX.size[2]) < 0.002
+    assert abs(results["border_min"].height[r, c] - BOX.size[2]) < 0.002
     assert abs(results["nearest"].height[r, c] - BOX.size[2]) < 0.002
-    assert (results["border"].color[r, c] == BOX.color).all()
+    assert (results["border_min"].color[r, c] == BOX.color).all()
     # Shadows (cells behind the boxes that no ray reaches, more than one pixel off a footprint)
-    # are table: zero and border get them right, nearest copies box tops into them.
+    # are table: zero and border_min get them right, nearest copies box tops into them.
     near_box = cv2.dilate((truth > 0).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     shadow = ~results["zero"].valid & ~near_box
     assert shadow.sum() > 50
-    assert np.abs(results["border"].height[shadow]).max() < 0.002
+    assert np.abs(results["border_min"].height[shadow]).max() < 0.002
     assert np.abs(results["nearest"].height[shadow]).max() > 0.02
 
 
@@ -172,7 +172,7 @@ def test_border_fill_closes_sampling_gaps_of_a_far_oblique_view():
     far = look_at((-1.0, -0.30, 1.0), (-0.5, 0.0, 0.0), up=(1.0, 1.0, 0.3))
     frame = render_boxes(K, far, [BOX])
     raw = heightmaps(frame, WS, fill="zero")
-    filled = heightmaps(frame, WS, fill="border")
+    filled = heightmaps(frame, WS, fill="border_min")
     assert 0.05 < (~raw.valid).mean() < 0.4  # about 1 camera pixel per cell: gaps everywhere
     truth = true_heightmap(WS, [BOX])
     inner = cv2.erode((truth > 0).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)

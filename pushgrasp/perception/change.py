@@ -11,7 +11,26 @@ Two rules, chosen by ``ChangeConfig.method``:
   ``dh_min < |dh| < dh_max``.
 - ``"either"``: change if either rule fires.
 
-Default thresholds were measured on scripted simulated pushes; see ``ChangeConfig``.
+Defaults (``ChangeConfig``): ``method="pdd"``, tau = 8 metre-pixels, dead band 5 mm; VPG's count
+rule keeps its 300 pixels. Measured with ``perception.bench.measure_change_detection`` (60
+scripted trials in the simulation, seed 0, 1 mm depth noise, 1-6 training blocks, default
+``border_min`` fill): 20 pushes aimed at a block (18 moved one by 2-6.5 cm, 2 grazed nothing),
+20 pushes into free space, 20 pairs of captures of a still scene; labels from the simulator's
+object poses (moved: > 1 cm or > 5 deg; unchanged: < 1 mm and < 0.5 deg).
+
+=================  ==================  ===============  ======  ======
+score              max over unchanged  min over moved   FP      FN
+=================  ==================  ===============  ======  ======
+raw PDD            39.3                51.2             --      --
+PDD, 5 mm band     3.3                 14.6             0 / 42  0 / 18
+pixel count        78                  500              0 / 42  0 / 18
+=================  ==================  ===============  ======  ======
+
+Raw PDD carries a noise floor of ~36 metre-pixels at 1 mm noise (it grows with the noise), so a
+threshold on it would have to be retuned for every sensor; with the dead band the unchanged
+scenes stay below 3.3 (edge cells flickering between an object top and the table), the moved
+ones above 14.6, and tau = 8 sits near their geometric mean. With 2 mm noise: see
+``ChangeConfig`` for the rerun.
 """
 
 from __future__ import annotations

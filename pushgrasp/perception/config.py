@@ -12,11 +12,10 @@ from dataclasses import dataclass, field
 
 @dataclass
 class HeightmapConfig:
-    # How cells that no point reached are filled: "zero" (VPG), "nearest", "border" (see
+    # How cells that no point reached are filled: "zero" (VPG), "nearest", "border_min" (see
     # ``perception.heightmap``). Chosen by measurement against the simulator's true heights:
     # see ``perception.bench.measure_fill_errors``.
-    fill: str = "border"
-    small_hole: int = 4  # cells; "border" fills holes up to this size with their border's median
+    fill: str = "border_min"
 
 
 @dataclass

@@ -7,21 +7,21 @@ follows x, cell (row, col) covers ``[x_min + col*res, x_min + (col+1)*res) x [y_
 box, or more than ``workspace.z_max`` above the table, are dropped; points below the table count
 as height 0 (heights are clipped at 0).
 
-Aggregation is ``np.maximum.at`` over the cell index (about 1 ms for 300 k points with numpy 2.x,
-10x faster than sorting by height as VPG does), then one gather for the colour of each cell's
-winning point; a 640 x 480 frame takes about 3 ms.
+Aggregation is one ``np.maximum.at`` over the cell index on a key that packs each point's height
+above its pixel index, so the maximum gives both the height and the pixel whose colour wins
+(about 1 ms for 120 k points with numpy 2.x, several times faster than VPG's sort by height); a
+640 x 480 frame takes about 4 ms on one core.
 
 Empty cells (no point landed there: occlusion shadows behind objects, the far side of tall
 objects, missing depth) are filled by ``fill``:
 
 - ``"zero"``: height 0 and black, as VPG does.
 - ``"nearest"``: copy height and colour of the nearest observed cell.
-- ``"border"``: each connected hole is filled from the observed cells on its border, with that
-  cell's colour. A small hole (at most ``small_hole`` cells: a sampling gap where the camera's
-  pixels are sparser than the grid, on oblique far surfaces) takes the border's median height.
-  A larger hole takes the border's lowest height: an occlusion shadow behind an object touches
-  the table (or a lower object) on its far side, which is what lies in the shadow, and a patch of
-  missing depth inside a surface is enclosed by that surface, so it takes the surface's height.
+- ``"border_min"``: each connected hole takes the lowest height found on its border, with that
+  cell's colour. An occlusion shadow behind an object touches the table (or a lower object) on
+  its far side, which is what lies in the shadow; a patch of missing depth inside a surface, or a
+  sampling gap where the camera's pixels are sparser than the grid (far oblique surfaces), is
+  enclosed by that surface and takes its height.
 
 The default (``HeightmapConfig.fill``) was chosen by measurement against the simulator's true
 heights; see ``HeightmapConfig``.
@@ -41,9 +41,8 @@ from pushgrasp.workspace import Workspace
 
 __all__ = ["Heightmaps", "heightmaps", "FILL_MODES", "fill_holes"]
 
-FILL_MODES = ("zero", "nearest", "border")
+FILL_MODES = ("zero", "nearest", "border_min")
 DEFAULT_FILL = HeightmapConfig.fill
-DEFAULT_SMALL_HOLE = HeightmapConfig.small_hole
 
 
 @dataclass
@@ -69,12 +68,10 @@ def heightmaps(
     frame: RGBDFrame,
     workspace: Workspace,
     fill: str = DEFAULT_FILL,
-    small_hole: int = DEFAULT_SMALL_HOLE,
 ) -> Heightmaps:
     """Colour and height maps of ``workspace`` from one RGB-D ``frame`` (uses ``frame.T_base_cam``).
 
-    ``fill``: how cells that no point reached are filled, one of ``FILL_MODES``; ``small_hole``:
-    the largest hole (cells) that ``fill="border"`` treats as a sampling gap.
+    ``fill``: how cells that no point reached are filled, one of ``FILL_MODES``.
     """
     if fill not in FILL_MODES:
         raise ValueError(f"heightmap fill={fill!r} is unknown; choose one of {FILL_MODES}")
@@ -85,35 +82,47 @@ def heightmaps(
     inv = np.float32(1.0 / workspace.resolution)
     tx, ty, tz = (np.float32(v) for v in T[:3, 3])
 
-    # Continuous grid coordinates; NaN depth propagates to NaN and fails every comparison below.
+    # Grid coordinates shifted by +1, so truncation towards zero is a floor on the grid and
+    # anything left of it lands on -1 after the shift back: one unsigned compare per axis then
+    # rejects both sides (NaN and inf become INT_MIN, rejected too).
+    one = np.float32(1.0)
     gx = d * rays[0]
     gx += tx - np.float32(workspace.x_min)
     gx *= inv
+    gx += one
     gy = d * rays[1]
     gy += ty - np.float32(workspace.y_min)
     gy *= inv
+    gy += one
     h = d * rays[2]
     h += tz - np.float32(workspace.z_table)
     with np.errstate(invalid="ignore"):
-        keep = (d > 0) & (gx >= 0) & (gx < cols) & (gy >= 0) & (gy < rows)
+        ix = gx.astype(np.int32)
+        iy = gy.astype(np.int32)
+        ix -= 1
+        iy -= 1
+        keep = ix.view(np.uint32) < cols
+        keep &= iy.view(np.uint32) < rows
+        keep &= d > 0
         keep &= h <= np.float32(workspace.z_max)
     idx = np.flatnonzero(keep)
-    cell = gy[idx].astype(np.int32)
+    cell = iy[idx]
     cell *= cols
-    cell += gx[idx].astype(np.int32)
+    cell += ix[idx]
     hk = np.maximum(h[idx], np.float32(0.0))
 
-    height = np.full(rows * cols, -1.0, dtype=np.float32)
-    np.maximum.at(height, cell, hk)
-    # Colour: the pixel of each cell's winning point (gathering pixel indices first is 3x faster
-    # than assigning colour rows directly).
-    winner = np.flatnonzero(hk >= height[cell])
-    source = np.zeros(rows * cols, dtype=np.int32)
-    source[cell[winner]] = idx[winner]
-    color = np.take(frame.color.reshape(-1, 3), source, axis=0)
-
-    valid = height >= 0.0
+    # Highest point per cell, and which pixel it came from, in one np.maximum.at: the key packs
+    # the height's float32 bits (order-preserving for heights >= 0) above the pixel index.
+    key = (hk.view(np.int32) & np.int32(0x7FFFFFFF)).astype(np.int64)
+    key <<= 32
+    key |= idx
+    best = np.full(rows * cols, -1, dtype=np.int64)
+    np.maximum.at(best, cell, key)
+    valid = best >= 0
+    height = (best >> 32).astype(np.int32).view(np.float32)
     height[~valid] = 0.0
+    source = np.where(valid, best & 0xFFFFFFFF, 0)
+    color = np.take(frame.color.reshape(-1, 3), source, axis=0)
     color[~valid] = 0
     hm = Heightmaps(
         color=color.reshape(rows, cols, 3),
@@ -122,11 +131,11 @@ def heightmaps(
         fill=fill,
     )
     if fill != "zero" and not hm.valid.all():
-        fill_holes(hm, fill, small_hole)
+        fill_holes(hm, fill)
     return hm
 
 
-def fill_holes(hm: Heightmaps, mode: str, small_hole: int = DEFAULT_SMALL_HOLE) -> Heightmaps:
+def fill_holes(hm: Heightmaps, mode: str) -> Heightmaps:
     """Fill the cells of ``hm`` where ``valid`` is False, in place (see the module docstring)."""
     if mode == "zero":
         hm.height[~hm.valid] = 0.0
@@ -146,25 +155,22 @@ def fill_holes(hm: Heightmaps, mode: str, small_hole: int = DEFAULT_SMALL_HOLE) 
         hm.height[hr, hc] = hm.height[src_r[k], src_c[k]]
         hm.color[hr, hc] = hm.color[src_r[k], src_c[k]]
         return hm
-    if mode == "border":
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
-        # Border cells: observed cells next to a hole; dilating the label image names the hole.
+    if mode == "border_min":
+        n, labels = cv2.connectedComponents(holes, connectivity=4)
+        # Border cells: observed cells next to a hole; dilating the label image names the hole
+        # (a border cell between two holes serves the higher label only: each hole has others).
         grown = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8))
         br, bc = np.nonzero(hm.valid & (grown > 0))
         blab = grown[br, bc].astype(np.int64)
         bh = hm.height[br, bc]
         order = np.lexsort((bh, blab))  # grouped by hole, lowest border height first
-        counts = np.bincount(blab, minlength=n)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        small = stats[:, cv2.CC_STAT_AREA] <= small_hole
-        pick_rank = np.where(small, starts + counts // 2, starts)  # median or lowest
-        has_border = counts > 0
-        pick = order[np.minimum(pick_rank, max(order.size - 1, 0))]
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = blab[order][1:] != blab[order][:-1]
+        pick = order[first]
         fill_h = np.zeros(n, dtype=np.float32)
         fill_c = np.zeros((n, 3), dtype=np.uint8)
-        if order.size:
-            fill_h[has_border] = bh[pick[has_border]]
-            fill_c[has_border] = hm.color[br[pick[has_border]], bc[pick[has_border]]]
+        fill_h[blab[pick]] = bh[pick]
+        fill_c[blab[pick]] = hm.color[br[pick], bc[pick]]
         hr, hc = np.nonzero(~hm.valid)
         lab = labels[hr, hc]
         hm.height[hr, hc] = fill_h[lab]
