@@ -137,8 +137,7 @@ class URConnection:
         self.guard.check_state(state)
         self._token = (self._token + 1) % 2**31
         token = self._token
-        body = list(lines) + [f"write_output_integer_register({int(self.cfg.done_register)}, "
-                              f"{token})"]
+        body = list(lines) + [us.write_output_integer_register(self.cfg.done_register, token)]
         self.script.send(us.program(body, name))
         return state, token
 

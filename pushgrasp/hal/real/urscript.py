@@ -103,6 +103,10 @@ def write_output_float_register(n: int, expression: str) -> str:
     return f"write_output_float_register({int(n)}, {expression})"
 
 
+def write_output_integer_register(n: int, value: int) -> str:
+    return f"write_output_integer_register({int(n)}, {int(value)})"
+
+
 def rg_grip(width_m: float, force_n: float) -> str:
     """OnRobot URCap call (blocking): width in mm, force in N."""
     return f"rg_grip({_num(width_m * 1000.0)}, {_num(force_n)})"
