@@ -80,14 +80,14 @@ class UR5Dynamics:
     @staticmethod
     def _q(name: str, value: np.ndarray) -> np.ndarray:
         arr = np.asarray(value, dtype=np.float64)
-        if arr.shape != (6,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (6,) or not np.isfinite(arr).all():
             raise ValueError(f"{name} must be 6 finite numbers, got {value!r}")
         return arr
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), (6, 6), symmetric positive definite (CRBA)."""
-        M = pin.crba(self.model, self.data, self._q("q", q))
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, self._q("q", q))  # Pinocchio 4 fills both triangles
+        return M.copy()
 
     def coriolis(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Coriolis and centrifugal matrix C(q, qd), (6, 6), so that the term is ``C @ qd``."""

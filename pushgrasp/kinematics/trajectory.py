@@ -33,12 +33,16 @@ Vector = np.ndarray | Sequence[float] | float
 def _vec(name: str, value: object, positive: bool = False) -> np.ndarray:
     """``value`` as a finite float64 (6,) array (a scalar is broadcast), or a clear ValueError."""
     try:
-        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (DOF,)).copy()
+        arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a number or {DOF} numbers, got {value!r}") from exc
-    if not np.all(np.isfinite(arr)):
+    if arr.ndim == 0:
+        arr = np.full(DOF, arr)
+    elif arr.shape != (DOF,):
+        raise ValueError(f"{name} must be a number or {DOF} numbers, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    if positive and not np.all(arr > 0):
+    if positive and not (arr > 0).all():
         raise ValueError(f"{name} must be > 0 for every joint, got {arr.tolist()}")
     return arr
 
