@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint
 from pushgrasp.learning.config import AblationConfig, AgentConfig, ModelConfig
 from pushgrasp.learning.networks import PRIMITIVES, PushGraspNet
 from pushgrasp.perception.normalize import NormalizationConfig, normalize_color, normalize_depth
@@ -307,6 +308,28 @@ class Agent:
         return {"online": self.online.state_dict(), "target": self.target.state_dict(),
                 "optimizer": self.optimizer.state_dict(), "updates": self.updates,
                 "target_version": self.target_version}
+
+    @classmethod
+    def from_checkpoint(cls, path: str, model: ModelConfig | None = None,
+                        normalization: NormalizationConfig | None = None) -> Agent:
+        """The agent of a training checkpoint (its model, agent and ablation settings unless
+        ``model`` is given, e.g. to pick another device), ready for ``select(explore=False)``."""
+        payload = load_checkpoint(path)
+        saved = payload.get("config", {})
+        try:
+            model = model or ModelConfig(**saved["model"])
+            agent_cfg = AgentConfig(**saved.get("agent", {}))
+            ablation = AblationConfig(**saved.get("ablation", {}))
+            size = int(payload["replay"]["shape"][0])
+        except (KeyError, TypeError) as exc:
+            raise CheckpointError(f"checkpoint {path!r} lacks a usable config ({exc})") from None
+        agent = cls(model, agent_cfg, ablation, normalization, heightmap_size=size)
+        try:
+            agent.load_state_dict(payload["agent"])
+        except (KeyError, RuntimeError) as exc:
+            raise CheckpointError(f"checkpoint {path!r} does not fit model {model.name!r}: "
+                                  f"{str(exc).splitlines()[0]}") from None
+        return agent
 
     def load_state_dict(self, state: dict) -> None:
         self.online.load_state_dict(state["online"])

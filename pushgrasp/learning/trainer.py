@@ -161,6 +161,10 @@ class Trainer:
         self.checkpoint_path = os.path.join(tc.run_dir, "checkpoint.pt")
         self.log = RunLog(os.path.join(tc.run_dir, f"log.{tc.log_format}"), tc.log_format)
         self._stop = False
+        self._in_run = False
+        self._consistent = True
+        self._dirty = False
+        self._state: Any = None  # current heightmaps; None: reset the scene at the next step
         if tc.resume:
             self._resume()
         elif os.path.exists(self.log.path) and os.path.getsize(self.log.path) > 0:
@@ -170,6 +174,7 @@ class Trainer:
     # -- checkpoints ------------------------------------------------------------------------
     def checkpoint(self) -> None:
         """Write the full learner state atomically to ``run_dir/checkpoint.pt``."""
+        self._dirty = False
         save_checkpoint(self.checkpoint_path, {
             "config": {"model": _plain(self.cfg.model), "ablation": _plain(self.cfg.ablation),
                        "agent": _plain(self.cfg.agent), "replay": _plain(self.cfg.replay)},
@@ -221,7 +226,7 @@ class Trainer:
             self.replay.set_labels(indices[stale], labels[stale], self.agent.target_version)
         return labels
 
-    def step(self, state: Any) -> tuple[dict, Any]:
+    def _iterate(self, state: Any) -> tuple[dict, Any]:
         """Run one iteration from heightmaps ``state``; returns (log row, next state)."""
         t_start = time.perf_counter()
         agent, wc, it = self.agent, self.workcell, self.iteration
@@ -281,7 +286,7 @@ class Trainer:
         return row, nxt
 
     def _on_sigint(self, signum, frame) -> None:  # noqa: ARG002
-        if self._stop:  # second Ctrl-C: give up at once
+        if self._stop:  # second Ctrl-C: give up at once (close() then writes no checkpoint)
             signal.signal(signal.SIGINT, signal.default_int_handler)
             raise KeyboardInterrupt
         self._stop = True
@@ -292,29 +297,63 @@ class Trainer:
         """Stop after the current iteration, as Ctrl-C does."""
         self._stop = True
 
-    def run(self, iterations: int | None = None) -> TrainSummary:
-        """Train until ``iterations`` (default ``trainer.iterations``) in total, or Ctrl-C."""
-        total = self.cfg.trainer.iterations if iterations is None else iterations
+    @property
+    def log_path(self) -> str:
+        return self.log.path
+
+    def step(self) -> dict:
+        """One whole iteration (the first call resets the scene); returns its log row.
+
+        A Ctrl-C during the iteration is held until the iteration is complete (log row written,
+        counters advanced, checkpoint if due), then raised as ``KeyboardInterrupt`` for the
+        caller's loop; :meth:`close` writes the checkpoint. Inside :meth:`run` it stops the run.
+        """
         main = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGINT, self._on_sigint) if main else None
-        interrupted = False
         try:
-            self.workcell.reset(self.cfg.trainer.n_objects)
-            state = self.workcell.observe()
-            self.no_change_streak = 0
-            while self.iteration < total:
-                row, state = self.step(state)
-                self.log.append(row)
-                self.iteration += 1
-                if self.callback is not None:
-                    self.callback(row)
-                if self._stop:
-                    interrupted = True
-                    break
-                if self.iteration % self.cfg.trainer.checkpoint_every == 0:
-                    self.checkpoint()
-            self.checkpoint()
+            self._consistent = False
+            if self._state is None:
+                self.workcell.reset(self.cfg.trainer.n_objects)
+                self._state = self.workcell.observe()
+                self.no_change_streak = 0
+            row, self._state = self._iterate(self._state)
+            self.log.append(row)
+            self.iteration += 1
+            self._consistent = True
+            self._dirty = True
+            if self.iteration % self.cfg.trainer.checkpoint_every == 0:
+                self.checkpoint()
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)
+        if self.callback is not None:
+            self.callback(row)
+        if self._stop and not self._in_run:
+            self._stop = False
+            raise KeyboardInterrupt
+        return row
+
+    def close(self) -> None:
+        """Write a checkpoint if anything happened since the last one (and the state is whole)."""
+        if self._dirty and self._consistent:
+            self.checkpoint()
+        elif not self._consistent:
+            print(f"[train] interrupted inside an iteration: {self.checkpoint_path} keeps the "
+                  f"state after iteration {self.iteration}", flush=True)
+
+    def run(self, iterations: int | None = None) -> TrainSummary:
+        """Train until ``iterations`` (default ``trainer.iterations``) in total, or Ctrl-C."""
+        total = self.cfg.trainer.iterations if iterations is None else iterations
+        interrupted = False
+        self._in_run = True
+        try:
+            while self.iteration < total:
+                self.step()
+                if self._stop:
+                    interrupted = True
+                    self._stop = False
+                    break
+        finally:
+            self._in_run = False
+            self.close()
         return TrainSummary(self.iteration, interrupted, self.log.path, self.checkpoint_path)
