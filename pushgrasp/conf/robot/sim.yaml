@@ -39,7 +39,7 @@ camera:
   width: 640
   height: 480
   fy: 615.0                 # px (fx = fy)
-  position: [-0.58, 0.0, 0.75]   # m in base
+  position: [-0.55, 0.0, 0.80]   # m in base
   look_at: [-0.5, 0.0, 0.0]      # m in base
   right: [0.0, -1.0, 0.0]        # image +u direction in base (approximate)
   znear: 0.1                # m
@@ -51,11 +51,12 @@ camera:
 scene:
   table_size: [1.4, 1.2]    # m (x, y), top at z = 0
   table_center: [-0.45, 0.0]
-  drop_margin: 0.06         # m
+  drop_margin: 0.04         # m
+  drop_candidates: 8        # seeded x, y tried per dropped object; the lowest start wins
   drop_clearance: 0.01      # m
   settle_speed: 0.001       # m/s
   settle_min_time: 0.3      # s
-  settle_max_time: 4.0      # s
+  settle_max_time: 8.0      # s
   lifted_height: 0.08       # m
   fault_speed: 10.0         # m/s
   fault_penetration: 0.02   # m

@@ -66,7 +66,7 @@ class CameraConfig:
     width: int = 640
     height: int = 480
     fy: float = 615.0  # px, D435 colour stream at 640 x 480 (fx = fy: square pixels)
-    position: list[float] = field(default_factory=lambda: [-0.58, 0.0, 0.75])  # m in base
+    position: list[float] = field(default_factory=lambda: [-0.55, 0.0, 0.80])  # m in base
     look_at: list[float] = field(default_factory=lambda: [-0.5, 0.0, 0.0])  # m in base
     right: list[float] = field(default_factory=lambda: [0.0, -1.0, 0.0])  # image +u in base, approx
     znear: float = 0.1  # m
@@ -81,11 +81,12 @@ class CameraConfig:
 class SceneConfig:
     table_size: list[float] = field(default_factory=lambda: [1.4, 1.2])  # m (x, y), top at z = 0
     table_center: list[float] = field(default_factory=lambda: [-0.45, 0.0])  # m
-    drop_margin: float = 0.06  # m, objects are dropped inside the workspace shrunk by this
+    drop_margin: float = 0.04  # m, object boxes start inside the workspace shrunk by this
+    drop_candidates: int = 8  # seeded x, y tried per object; the lowest start wins
     drop_clearance: float = 0.01  # m between stacked bounding boxes at the drop
     settle_speed: float = 0.001  # m/s: settled when every object is slower than this
     settle_min_time: float = 0.3  # s simulated before settling is tested
-    settle_max_time: float = 4.0  # s simulated at most; objects still moving are then reported
+    settle_max_time: float = 8.0  # s simulated at most (dense piles can creep for 4-6 s)
     lifted_height: float = 0.08  # m above the table: an object this high is "lifted" (removed)
     fault_speed: float = 10.0  # m/s: an object faster than this is an exploding simulation
     fault_penetration: float = 0.02  # m: a contact deeper than this is a fault (transients of

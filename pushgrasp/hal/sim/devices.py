@@ -222,7 +222,8 @@ class SimGripper(_SimDevice, Gripper):
     def width(self) -> float:
         self._require()
         w = self._world
-        return float(w.data.qpos[w.finger_qpos].sum())
+        # the end stops are soft: at 40 N the closed fingers overlap by < 1 mm; report 0 then
+        return float(np.clip(w.data.qpos[w.finger_qpos].sum(), 0.0, self.max_width))
 
     def grasp_detected(self) -> bool:
         """Eq. 42: success if the fingers stopped apart by more than ``gripper.detect_width``."""

@@ -8,9 +8,13 @@ the same scene bit for bit. A grasped object is *parked* instead (moved onto the
 away, out of the camera's view, where it touches only the table and soon sleeps): removal happens
 after every successful grasp and parking costs nothing, where a rebuild would cost ~40 ms.
 
-Dropping: objects keep the random x, y and orientation of their specs; their heights are chosen so
-that no two bounding boxes overlap (each object rests ``drop_clearance`` above the highest box
-under its footprint), then the physics runs until every object is slower than ``settle_speed``.
+Dropping: objects keep the random orientation of their specs; each one, in turn, starts
+``drop_clearance`` above the highest box under its footprint, at whichever of a few seeded
+candidate positions (its spec's x, y first) starts lowest, so no two bounding boxes overlap and
+piles stay low, then the physics runs until every object is slower than ``settle_speed`` (mean
+speed over 0.1 s windows: the soft contacts of a resting block chatter at a few mm/s for single
+steps, which a window averages out, while real creep does not). MuJoCo's island sleeping
+(``physics.sleep``) then freezes resting islands until something touches them.
 """
 
 from __future__ import annotations
@@ -122,7 +126,7 @@ class Scene:
         rng = self._world.rng if rng is None else rng
         _, random_specs = self._library()
         specs = list(random_specs(n, rng, self._world.workspace)) if n else []
-        self._build(specs, drop=True)
+        self._build(specs, drop=True, rng=rng)
         self._last = ("reset", n)
 
     def place(self, specs: Sequence[Any], settle: bool = True) -> None:
@@ -131,18 +135,15 @@ class Scene:
         self._build(specs, drop=False, settle=settle)
         self._last = ("place", specs)
 
-    def _build(self, specs: list, drop: bool, settle: bool = True) -> None:
+    def _build(self, specs: list, drop: bool, settle: bool = True,
+               rng: np.random.Generator | None = None) -> None:
         w = self._world
         add_object, _ = self._library() if specs else (None, None)
         spec = w.base_spec.copy()
         poses = [_spec_matrix(s) for s in specs]
         if drop:
-            margin = w.cfg.scene.drop_margin
-            ws = w.workspace
             for T in poses:
-                T[0, 3] = np.clip(T[0, 3], ws.x_min + margin, ws.x_max - margin)
-                T[1, 3] = np.clip(T[1, 3], ws.y_min + margin, ws.y_max - margin)
-                T[2, 3] = 0.5  # replaced by the stacking below
+                T[2, 3] = 1.0  # replaced by _stack_drop_heights
         names = []
         for i, (s, T) in enumerate(zip(specs, poses, strict=True)):
             name = f"{OBJECT_BODY_PREFIX}{i}"
@@ -171,7 +172,7 @@ class Scene:
                                             int(m.jnt_dofadr[jnt]), radius))
         w.reset_robot()
         if drop:
-            self._stack_drop_heights()
+            self._stack_drop_heights(rng)
         mujoco.mj_forward(m, d)
         self.last_fault = None
         if settle:
@@ -194,52 +195,91 @@ class Scene:
             out[i] = lo, hi
         return out
 
-    def _stack_drop_heights(self) -> None:
-        m, d = self._world.model, self._world.data
+    def _stack_drop_heights(self, rng: np.random.Generator) -> None:
+        """Give each object (in order) a drop pose whose box clears everything placed before
+        by ``drop_clearance``: of ``drop_candidates`` positions (the spec's own x, y first, the
+        rest uniform over the drop area, drawn from ``rng``) the one that starts lowest wins.
+        Low piles land gently: fewer objects bounce out of the workspace, they settle sooner."""
+        w = self._world
+        m, d = w.model, w.data
         mujoco.mj_kinematics(m, d)
         boxes = self._object_aabbs()
-        clearance = self._world.cfg.scene.drop_clearance
-        z_table = self._world.workspace.z_table
+        s = w.cfg.scene
+        ws = w.workspace
+        z_table = ws.z_table
         placed: list[int] = []
         for i, o in enumerate(self.objects):
-            lo, hi = boxes[i]
-            floor = z_table
-            for j in placed:
-                lo_j, hi_j = boxes[j]
-                if (lo[0] < hi_j[0] and lo_j[0] < hi[0] and lo[1] < hi_j[1] and lo_j[1] < hi[1]):
-                    floor = max(floor, hi_j[2])
-            shift = floor + clearance - lo[2]
-            d.qpos[o.qpos_adr + 2] += shift
-            boxes[i, :, 2] += shift
+            lo0, hi0 = boxes[i]
+            centre = 0.5 * (lo0[:2] + hi0[:2])
+            half = 0.5 * (hi0[:2] - lo0[:2])
+            x_lo = ws.x_min + s.drop_margin + half[0]
+            x_hi = max(ws.x_max - s.drop_margin - half[0], x_lo)
+            y_lo = ws.y_min + s.drop_margin + half[1]
+            y_hi = max(ws.y_max - s.drop_margin - half[1], y_lo)
+            candidates = [np.clip(centre, [x_lo, y_lo], [x_hi, y_hi])]
+            for _ in range(max(0, int(s.drop_candidates) - 1)):
+                candidates.append(np.array([rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)]))
+            best = None
+            for c in candidates:
+                lo = np.array([c[0] - half[0], c[1] - half[1]])
+                hi = np.array([c[0] + half[0], c[1] + half[1]])
+                floor = z_table
+                for j in placed:
+                    lo_j, hi_j = boxes[j]
+                    if lo[0] < hi_j[0] and lo_j[0] < hi[0] and lo[1] < hi_j[1] and lo_j[1] < hi[1]:
+                        floor = max(floor, hi_j[2])
+                if best is None or floor < best[0] - 1e-12:
+                    best = (floor, c)
+            floor, c = best
+            shift = np.array([c[0] - centre[0], c[1] - centre[1],
+                              floor + s.drop_clearance - lo0[2]])
+            d.qpos[o.qpos_adr:o.qpos_adr + 3] += shift
+            boxes[i] += shift
             placed.append(i)
 
     def settle(self, max_time: float | None = None) -> bool:
-        """Step (arm holding still) until every object is slower than ``scene.settle_speed``;
-        True if that happened within ``max_time`` (default ``scene.settle_max_time``) s."""
+        """Step (arm holding still) until every object moves slower than ``scene.settle_speed``
+        averaged over 0.1 s windows (contact chatter of a resting block reaches a few mm/s for
+        a step or two and averages out; creep does not); True if that happened within
+        ``max_time`` (default ``scene.settle_max_time``) s."""
         w = self._world
         s = w.cfg.scene
         max_time = s.settle_max_time if max_time is None else float(max_time)
-        dt = w.model.opt.timestep
-        chunk = max(1, int(round(0.02 / dt)))
         t0 = w.data.time
         ok = False
         while w.data.time - t0 < max_time - 1e-9:
-            w.step(chunk)
+            speeds = self.window_speeds(0.1)
             if self.check_fault() is not None:
                 break
-            if w.data.time - t0 >= s.settle_min_time and self.max_speed() < s.settle_speed:
+            if w.data.time - t0 >= s.settle_min_time and (speeds.max(initial=0.0)
+                                                          < s.settle_speed):
                 ok = True
                 break
         self.settle_time = float(w.data.time - t0)
-        w.sync()
         return ok
+
+    def window_speeds(self, window: float) -> np.ndarray:
+        """Step ``window`` s (arm holding) and return each live object's mean speed over it:
+        (displacement of its origin + rotation angle x bounding radius) / window, m/s."""
+        w = self._world
+        before = self.object_poses()
+        w.step(max(1, int(round(window / w.model.opt.timestep))))
+        after = self.object_poses()
+        out = []
+        for o in self.live_objects():
+            a, b = before[o.name], after[o.name]
+            cos = np.clip((np.trace(a[:3, :3].T @ b[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+            moved = np.linalg.norm(b[:3, 3] - a[:3, 3]) + float(np.arccos(cos)) * o.radius
+            out.append(moved / window)
+        return np.array(out)
 
     # -- queries ---------------------------------------------------------------------------
     def live_objects(self) -> list[SceneObject]:
         return [o for o in self.objects if not o.removed]
 
     def object_speeds(self) -> np.ndarray:
-        """Upper bound of the point speed (m/s) of each live object: |v| + |w| r."""
+        """Upper bound of the instantaneous point speed (m/s) of each live object: |v| + |w| r
+        (what the fault check uses; see ``window_speeds`` for how fast objects really drift)."""
         d = self._world.data
         out = []
         for o in self.live_objects():
@@ -252,24 +292,27 @@ class Scene:
         return float(speeds.max()) if speeds.size else 0.0
 
     def object_poses(self) -> dict[str, np.ndarray]:
-        """4x4 pose in base of every object still in the scene (removed ones excluded)."""
-        self._world.sync()
+        """4x4 pose in base of every object still in the scene (removed ones excluded), read
+        from the free joints, so it is current even right after a state edit."""
         d = self._world.data
         poses = {}
         for o in self.live_objects():
+            qpos = d.qpos[o.qpos_adr:o.qpos_adr + 7]
+            R = np.zeros(9)
+            mujoco.mju_quat2Mat(R, qpos[3:] / np.linalg.norm(qpos[3:]))
             T = np.eye(4)
-            T[:3, :3] = d.xmat[o.body_id].reshape(3, 3)
-            T[:3, 3] = d.xpos[o.body_id]
+            T[:3, :3] = R.reshape(3, 3)
+            T[:3, 3] = qpos[:3]
             poses[o.name] = T
         return poses
 
     def _centres(self) -> dict[str, np.ndarray]:
-        self._world.sync()
+        """Object frame origins (the object library puts them at the bounding-box centre)."""
         d = self._world.data
-        return {o.name: d.xipos[o.body_id].copy() for o in self.live_objects()}
+        return {o.name: d.qpos[o.qpos_adr:o.qpos_adr + 3].copy() for o in self.live_objects()}
 
     def in_workspace(self) -> list[str]:
-        """Names of the objects whose centre of mass lies over the workspace, on the table."""
+        """Names of the objects whose centre lies over the workspace, on the table."""
         ws = self._world.workspace
         return [n for n, c in self._centres().items()
                 if ws.contains(c[0], c[1]) and c[2] > ws.z_table - 0.02]
@@ -288,7 +331,8 @@ class Scene:
         successful grasp); return how many were removed."""
         w = self._world
         limit = w.workspace.z_table + w.cfg.scene.lifted_height
-        lifted = [o for o in self.live_objects() if self._centres()[o.name][2] > limit]
+        centres = self._centres()
+        lifted = [o for o in self.live_objects() if centres[o.name][2] > limit]
         for o in lifted:
             self.remove(o.name)
         return len(lifted)

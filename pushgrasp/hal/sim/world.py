@@ -20,7 +20,7 @@ Choices made where the issue is silent:
   position servo whose force is limited to the commanded grip force (3-40 N); the commanded gap is
   ramped at ``closing_speed`` so a close is speed- then force-controlled, like the RG2.
 * D435: a fixed pinhole camera (fx = fy = 615 px, principal point at the image centre, 640 x 480)
-  looking at the workspace from 0.75 m, slightly tilted; colour and planar depth come from
+  looking at the workspace from 0.8 m, tilted by 4 degrees; colour and planar depth come from
   MuJoCo's offscreen renderer.
 * Collision groups: table, objects and robot are separate bits; the robot never collides with
   itself, everything else collides (see ``COLLIDE_*``).
@@ -194,6 +194,7 @@ def _add_rg2(spec: mujoco.MjSpec, cfg: SimConfig) -> None:
         joint.range = [0.0, half_range]
         joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         joint.armature = 0.05
+        joint.solref_limit = [0.004, 1.0]  # stiff end stop: 40 N push it < 1 mm past closed
         pad = finger.add_geom()
         pad.name = f"{body_name}_pad"
         pad.type = mujoco.mjtGeom.mjGEOM_BOX

@@ -1,0 +1,175 @@
+"""The scene manager: drops that settle, determinism, explicit placement, removal, faults."""
+
+import copy
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from pushgrasp.hal.sim import SimConfig, SimWorld  # noqa: E402
+from pushgrasp.hal.sim.objects import ObjectSpec  # noqa: E402
+
+
+def _contacts_of_objects(world):
+    """Deepest penetration (m) and the names of the objects touching anything, from a copy of
+    the state in a model with sleeping off (sleeping islands skip collision detection)."""
+    m = copy.deepcopy(world.model)
+    m.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    d = mujoco.MjData(m)
+    d.qpos[:] = world.data.qpos
+    mujoco.mj_forward(m, d)
+    bodies = {o.body_id: o.name for o in world.scene.live_objects()}
+    touching = set()
+    deepest = 0.0
+    for i in range(d.ncon):
+        c = d.contact[i]
+        deepest = min(deepest, c.dist)
+        for g in (c.geom1, c.geom2):
+            b = m.geom_bodyid[g]
+            if b in bodies:
+                touching.add(bodies[b])
+    return deepest, touching
+
+
+def _assert_resting_on_table(world, n):
+    scene = world.scene
+    assert len(scene.live_objects()) == n
+    assert scene.settled, f"not settled after {scene.settle_time:.2f} s"
+    cfg = world.cfg.scene
+    (cx, cy), (sx, sy) = cfg.table_center, cfg.table_size
+    centres = np.array([p[:3, 3] for p in scene.object_poses().values()])
+    assert np.all(np.abs(centres[:, 0] - cx) < sx / 2)
+    assert np.all(np.abs(centres[:, 1] - cy) < sy / 2)
+    assert np.all(centres[:, 2] > 0.0) and np.all(centres[:, 2] < 0.2)
+    deepest, touching = _contacts_of_objects(world)
+    assert deepest > -0.003, f"objects overlap by {-deepest * 1000:.1f} mm"
+    assert touching == set(scene.object_poses()), "an object hovers"
+    # and keeps still: over 0.5 s more, no object moves faster than 1 mm/s on average (every
+    # point of it: displacement + rotation angle x bounding radius)
+    assert scene.window_speeds(0.5).max() < 0.001
+    assert scene.check_fault() is None
+
+
+@pytest.mark.parametrize("n", [10, 26])
+def test_dropped_objects_settle_on_the_table(n):
+    world = SimWorld(SimConfig(), seed=11)
+    world.scene.reset(n)
+    _assert_resting_on_table(world, n)
+    # objects were dropped over the workspace: most stay there
+    assert world.scene.count_in_workspace() >= n - 3
+
+
+def test_dropped_objects_settle_without_sleeping_too():
+    """The same with MuJoCo's island sleeping off: the objects really stop, not just sleep."""
+    cfg = SimConfig()
+    cfg.physics.sleep = False
+    world = SimWorld(cfg, seed=12)
+    world.scene.reset(10)
+    _assert_resting_on_table(world, 10)
+
+
+def test_same_seed_same_scene_bit_for_bit():
+    a = SimWorld(SimConfig(), seed=3)
+    b = SimWorld(SimConfig(), seed=3)
+    c = SimWorld(SimConfig(), seed=4)
+    for w in (a, b, c):
+        w.scene.reset(10)
+    pa, pb, pc = (w.scene.object_poses() for w in (a, b, c))
+    assert list(pa) == list(pb)
+    assert all(np.array_equal(pa[k], pb[k]) for k in pa)
+    assert [o.spec for o in a.scene.objects] == [o.spec for o in b.scene.objects]
+    assert not all(np.array_equal(pa[k], pc[k]) for k in pa)
+    # and the same sequence of resets continues identically
+    a.scene.reset(5)
+    b.scene.reset(5)
+    assert np.array_equal(a.data.qpos, b.data.qpos)
+    assert np.array_equal(a.camera.read().depth, b.camera.read().depth)
+
+
+def test_place_puts_objects_where_the_specs_say():
+    world = SimWorld(SimConfig(), seed=0)
+    specs = [ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025)),
+             ObjectSpec("cuboid", (0.0, 1.0, 0.0), (-0.6, 0.1, 0.0125), (0.0, 0.0, 0.7))]
+    world.scene.place(specs)
+    poses = list(world.scene.object_poses().values())
+    for spec, T in zip(specs, poses, strict=True):
+        assert np.linalg.norm(T[:3, 3] - np.array(spec.position)) < 0.002
+        assert np.allclose(T[:3, :3], spec.rotation, atol=0.01)
+    assert world.scene.count_in_workspace() == 2
+
+
+def test_remove_lifted_parks_only_the_lifted_object():
+    world = SimWorld(SimConfig(), seed=0)
+    world.scene.place([ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025)),
+                       ObjectSpec("cube", (0.0, 0.0, 1.0), (-0.4, 0.1, 0.025))])
+    o = world.scene.objects[0]
+    world.data.qpos[o.qpos_adr + 2] = 0.25  # as if a grasp had lifted it
+    assert world.scene.remove_lifted() == 1
+    assert list(world.scene.object_poses()) == ["object_1"]
+    assert world.scene.count_in_workspace() == 1
+    world.step(500)  # the parked object stays put and out of the way
+    assert world.scene.check_fault() is None
+    assert world.scene.remove_lifted() == 0
+    assert world.scene.count_in_workspace() == 1
+
+
+def test_object_pushed_out_of_the_workspace_is_reported():
+    world = SimWorld(SimConfig(), seed=0)
+    world.scene.place([ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025)),
+                       ObjectSpec("cube", (0.0, 0.0, 1.0), (-0.4, 0.1, 0.025))])
+    world.data.qpos[world.scene.objects[1].qpos_adr] = -0.9  # beyond x_min = -0.724
+    world.scene.settle()
+    assert world.scene.objects_out() == ["object_1"]
+    assert world.scene.count_in_workspace() == 1
+
+
+def test_injected_nan_is_detected_and_recovered_by_a_scene_reset():
+    world = SimWorld(SimConfig(), seed=2)
+    world.scene.reset(10)
+    assert world.scene.check_fault() is None
+    o = world.scene.objects[4]
+    world.data.qvel[o.dof_adr + 2] = np.nan
+    fault = world.scene.check_fault()
+    assert fault is not None and "NaN" in fault
+    assert world.scene.recover() == fault
+    assert world.scene.check_fault() is None
+    assert len(world.scene.live_objects()) == 10 and world.scene.settled
+    assert world.scene.last_fault == fault
+
+
+def test_nan_stepped_through_is_still_detected():
+    """MuJoCo silently resets a diverged state when stepped; the scene still notices."""
+    world = SimWorld(SimConfig(), seed=2)
+    world.scene.reset(3)
+    world.data.qvel[world.scene.objects[0].dof_adr] = np.nan
+    world.step(2)
+    assert np.all(np.isfinite(world.data.qvel))
+    fault = world.scene.check_fault()
+    assert fault is not None and "diverged" in fault
+    world.scene.recover()
+    assert world.scene.check_fault() is None
+
+
+def test_deep_penetration_and_exploding_velocity_are_faults():
+    world = SimWorld(SimConfig(), seed=0)
+    world.scene.place([ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025)),
+                       ObjectSpec("cube", (0.0, 0.0, 1.0), (-0.4, 0.1, 0.025))])
+    a, b = world.scene.objects
+    world.data.qpos[b.qpos_adr:b.qpos_adr + 3] = world.data.qpos[a.qpos_adr:a.qpos_adr + 3]
+    world.data.qpos[b.qpos_adr] += 0.01
+    mujoco.mj_forward(world.model, world.data)
+    assert "penetration" in world.scene.check_fault()
+    world.scene.recover()
+    world.data.qvel[world.scene.objects[0].dof_adr] = 50.0
+    assert "exploding" in world.scene.check_fault()
+
+
+def test_bad_input_names_the_problem():
+    world = SimWorld(SimConfig(), seed=0)
+    with pytest.raises(ValueError, match="n_objects"):
+        world.scene.reset(-1)
+    with pytest.raises(KeyError, match="object_7"):
+        world.scene.remove("object_7")
