@@ -111,6 +111,19 @@ def test_movej_and_stop(arm, fake):
     assert "stopj(" in arm.connection.script.sent[-1]
 
 
+def test_movel_moves_the_flange_in_a_straight_line(arm, fake):
+    T0 = arm.tcp_pose()
+    T1 = T0.copy()
+    T1[:3, 3] += [-0.05, 0.04, -0.03]
+    t0 = fake.timestamp
+    arm.movel(T1, v=0.2, a=1.0)
+    np.testing.assert_allclose(arm.tcp_pose()[:3, 3], T1[:3, 3], atol=1e-5)
+    pts = np.array([dh.fk(q)[:3, 3] for _, q in fake.trace_since(t0)])
+    d = (T1[:3, 3] - T0[:3, 3]) / np.linalg.norm(T1[:3, 3] - T0[:3, 3])
+    assert np.linalg.norm(np.cross(pts - T0[:3, 3], d), axis=1).max() < 1e-5
+    assert "set_tcp(p[0, 0, 0, 0, 0, 0])" in arm.connection.script.sent[-1]
+
+
 def test_trajectory_must_start_at_the_arm(arm, fake):
     q0 = arm.joint_positions()
     n = len(fake.scripts)
@@ -150,6 +163,7 @@ def test_target_outside_the_safe_box_is_refused_before_sending(fake):
         _refused(arm, fake, lambda: arm.execute(quintic(q0, q_low, 1.0)), OutOfWorkspace,
                  "tool point 1 .* outside the safe box \\(z must be in \\[0.150")
         _refused(arm, fake, lambda: arm.movej(q_low), OutOfWorkspace, "safe box")
+        _refused(arm, fake, lambda: arm.movel(T), OutOfWorkspace, "movel sample .* safe box")
 
 
 def test_joint_limits_and_speed_caps_are_refused_before_sending(arm, fake):

@@ -352,3 +352,31 @@ def test_text_messages_from_the_controller_are_kept(fake):
             time.sleep(0.01)
         assert c.messages[-1][0] == "something went wrong"
         assert "from the client" in fake.messages
+
+
+def test_random_bytes_injected_into_a_running_stream_never_hang_or_crash():
+    """Whatever bytes land in the stream, the client either keeps delivering valid states or
+    raises a HardwareError within a bounded time."""
+    with FakeURController() as fake:
+
+        @given(st.binary(min_size=1, max_size=64))
+        @settings(max_examples=15, deadline=None,
+                  suppress_health_check=[HealthCheck.too_slow])
+        def inject(garbage):
+            with rtde.RTDEClient("127.0.0.1", fake.rtde_port, timeout=0.5) as c:
+                c.setup_outputs(["timestamp", "actual_q", "robot_mode"], 500)
+                c.start()
+                s = c.wait_for_state(0)
+                fake.inject_garbage(data=garbage)
+                t0 = time.monotonic()
+                try:
+                    while time.monotonic() - t0 < 0.6:
+                        s2 = c.wait_for_state(s.seq, timeout=0.3)
+                        assert s2.timestamp > s.timestamp and s2["robot_mode"] == 7
+                        s = s2
+                        c.latest(max_age=0.3)
+                except HardwareError:
+                    pass
+                assert time.monotonic() - t0 < 1.5
+
+        inject()

@@ -31,6 +31,7 @@ from pushgrasp.hal.interfaces import Arm, HardwareError, JointTrajectory, NotCon
 from pushgrasp.hal.real import urscript as us
 from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.hal.real.connection import URConnection
+from pushgrasp.hal.real.safety import SpeedLimitExceeded
 from pushgrasp.kinematics import dh
 
 log = logging.getLogger(__name__)
@@ -177,7 +178,6 @@ class UR5Arm(Arm):
         start = self.joint_positions()
         s = self.cfg.safety
         if v > s.max_joint_velocity or a > s.max_joint_acceleration:
-            from pushgrasp.hal.real.safety import SpeedLimitExceeded
             raise SpeedLimitExceeded(f"movej v={v}, a={a} over the caps "
                                      f"({s.max_joint_velocity}, {s.max_joint_acceleration})")
         u = np.linspace(0.0, 1.0, 51)
@@ -186,6 +186,47 @@ class UR5Arm(Arm):
         nominal = dist / v + v / a if dist > 0 else 0.0
         conn.guard.check_samples(u * max(nominal, 1e-3), path)
         self._run([us.movej(goal, a=a, v=v)], goal, nominal, "movej")
+
+    def movel(self, T_base_tool0: np.ndarray, v: float = 0.25, a: float = 1.2) -> None:
+        """Straight-line move of the flange ``tool0`` to a 4x4 pose (the controller's own
+        ``movel``; the program sets a zero TCP first). The line is sampled and every sample
+        checked against the safe box; completion: the measured flange within 1 mm of the pose,
+        joints still."""
+        self._require()
+        conn = self.connection
+        conn.guard.require_clear()
+        T1 = np.asarray(T_base_tool0, dtype=np.float64)
+        if T1.shape != (4, 4) or not np.all(np.isfinite(T1)):
+            raise ValueError(f"movel target must be a finite 4x4 pose, got shape {T1.shape}")
+        if v > self.cfg.safety.max_tcp_velocity:
+            raise SpeedLimitExceeded(f"movel v={v} m/s over robot.safety.max_tcp_velocity="
+                                     f"{self.cfg.safety.max_tcp_velocity}")
+        T0 = self.tcp_pose()
+        rel = np.eye(4)
+        rel[:3, :3] = T0[:3, :3].T @ T1[:3, :3]
+        r = us.pose_to_vector(rel)  # relative rotation as a rotation vector (r[3:])
+        for u in np.linspace(0.0, 1.0, 51):
+            T = np.eye(4)
+            T[:3, 3] = T0[:3, 3] + u * (T1[:3, 3] - T0[:3, 3])
+            T[:3, :3] = T0[:3, :3] @ us.vector_to_pose(np.r_[0, 0, 0, u * r[3:]])[:3, :3]
+            conn.guard.check_pose(T, f"movel sample u={u:.2f}")
+        length = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
+        nominal = length / v + v / a if length > 0 else 0.0
+        sent_at, token = conn.send_program(
+            [f"set_tcp({us.fmt_pose(np.zeros(6))})", us.movel(T1, a=a, v=v)], "pushgrasp_motion")
+        if self.cfg.dry_run:
+            return
+        still = self.cfg.still_velocity
+
+        def done(st, finished: bool) -> bool:
+            Tm = dh.fk(np.asarray(st["actual_q"], dtype=np.float64))
+            reached = np.linalg.norm(Tm[:3, 3] - T1[:3, 3]) <= 1e-3
+            resting = np.abs(np.asarray(st["actual_qd"])).max() <= still
+            return bool(finished and reached and resting)
+
+        c = self.cfg
+        conn.wait_until(done, "movel", token, sent_at.seq,
+                        nominal + c.start_timeout + c.settle_timeout)
 
     def stop(self) -> None:
         """``stopj`` now (not sent while a protective stop is latched: the arm is stopped)."""

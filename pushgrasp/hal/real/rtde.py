@@ -645,6 +645,11 @@ class RTDEClient:
         self.bytes_sent += len(data)
 
     def _request(self, ptype: int, payload: bytes = b"") -> bytes:
+        while True:  # drop unsolicited replies, so a stale one never answers this request
+            try:
+                self._replies.get_nowait()
+            except queue.Empty:
+                break
         self._send(ptype, payload)
         deadline = time.monotonic() + self.timeout
         while True:
