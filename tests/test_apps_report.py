@@ -80,8 +80,9 @@ def test_qmap_png_marks_the_chosen_action(tmp_path):
     path = write_qmap_png(str(tmp_path / "q.png"), color, push_q, grasp_q, action)
     back = cv2.imread(path)
     assert back.shape == QMAP_SIZE + (3,) and back.std() > 5
-    with pytest.raises(ValueError, match="do not match"):
+    with pytest.raises(ValueError, match="does not match"):
         qmap_image(color, push_q[:10], grasp_q, action)
+    assert qmap_image(color, None, grasp_q, action).shape == QMAP_SIZE + (3,)  # grasp only
 
 
 def test_mp4(tmp_path):

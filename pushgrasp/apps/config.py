@@ -1,9 +1,9 @@
 """The Hydra schema of every app: each room's config dataclass, registered in the ConfigStore.
 
 ``register()`` stores a structured schema per app (``train_schema``, ``eval_schema``,
-``demo_schema``, ``bench_schema``) and one per robot backend (``schema/robot/sim``, ``schema/robot/real``). The
-app configs in ``pushgrasp/conf`` put their schema first in their defaults list, and pick the
-robot's schema by interpolating the robot choice::
+``demo_schema``, ``bench_schema``) and one per robot backend (``schema/robot/sim``,
+``schema/robot/real``). The app configs in ``pushgrasp/conf`` put their schema first in their
+defaults list, and pick the robot's schema by interpolating the robot choice::
 
     defaults:
       - train_schema

@@ -186,7 +186,7 @@ def _evaluate_scenario(cfg: DictConfig, cell: Workcell, sc: Any, name: str, poli
 
         def on_step(row, hm, decision):
             nonlocal saved
-            if decision.grasp_q is None or decision.push_q is None:
+            if decision.grasp_q is None and decision.push_q is None:
                 return
             img = qmap_image(hm.color, decision.push_q, decision.grasp_q, decision.action)
             if saved < int(cfg.qmap_pngs):

@@ -206,22 +206,30 @@ def _panel(color: np.ndarray, q: np.ndarray, marked: tuple[int, int, float] | No
     return np.concatenate([strip, img], axis=0)
 
 
-def qmap_image(color: np.ndarray, push_q: np.ndarray, grasp_q: np.ndarray,
+def qmap_image(color: np.ndarray, push_q: np.ndarray | None, grasp_q: np.ndarray | None,
                action: Any | None) -> np.ndarray:
     """Push and grasp Q maps side by side (``QMAP_SIZE``), ``action`` marked on its map.
 
-    ``push_q``, ``grasp_q``: (H, W) or (36, H, W) Q values; with rotations, the maximum over
-    rotations is shown. ``action``: a ``workcell.Action`` (or None).
+    ``push_q``, ``grasp_q``: (H, W) or (36, H, W) Q values, or None for a primitive without a
+    network; with rotations, the maximum over rotations is shown. ``action``: a
+    ``workcell.Action`` (or None).
     """
-    pq = np.asarray(push_q)
-    gq = np.asarray(grasp_q)
-    pq = pq.max(axis=0) if pq.ndim == 3 else pq
-    gq = gq.max(axis=0) if gq.ndim == 3 else gq
-    if pq.shape != color.shape[:2] or gq.shape != color.shape[:2]:
-        raise ValueError(f"Q maps {pq.shape}, {gq.shape} do not match the colour heightmap "
-                         f"{color.shape[:2]}")
+    maps = {}
+    for name, q in (("push", push_q), ("grasp", grasp_q)):
+        if q is None:  # e.g. the grasp-only ablation has no push network
+            maps[name] = None
+            continue
+        q = np.asarray(q)
+        q = q.max(axis=0) if q.ndim == 3 else q
+        if q.shape != color.shape[:2]:
+            raise ValueError(f"{name} Q map {q.shape} does not match the colour heightmap "
+                             f"{color.shape[:2]}")
+        maps[name] = q
     panels = []
-    for name, q in (("push", pq), ("grasp", gq)):
+    for name, q in maps.items():
+        if q is None:
+            panels.append(_panel(color, np.zeros(color.shape[:2]), None, f"{name}: no network"))
+            continue
         mark = None
         title = f"{name} Q: max {float(np.max(q)):.3f}"
         if action is not None and action.primitive == name:

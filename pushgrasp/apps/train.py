@@ -117,9 +117,10 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None) -> str:
     lc = learning_config(cfg, run_dir)
     scenario = to_objects(cfg, "scenario")["scenario"]
     write_run_config(cfg, run_dir)
+    perception = to_objects(cfg, "perception")["perception"]
     workcell = build_workcell(cfg, scenario, int(cfg.seed))
     workcell.connect()
-    trainer = Trainer(lc, workcell)
+    trainer = Trainer(lc, workcell, normalization=perception.normalize, change=perception.change)
     label = str(cfg.ablation.name)
     curves_png = os.path.join(run_dir, "learning_curves.png")
 
@@ -149,6 +150,9 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None) -> str:
                 bar.set_postfix(stats.postfix())
             if cfg.plot_every and trainer.iteration % int(cfg.plot_every) == 0:
                 refresh_plot()
+    except KeyboardInterrupt:
+        print(f"[train] interrupted at iteration {trainer.iteration}; continue with: "
+              f"pushgrasp-train resume=true run_dir={run_dir}", file=sys.stderr)
     finally:  # Ctrl-C or a crash: keep a checkpoint and the curves of what was done
         trainer.close()
         workcell.disconnect()
