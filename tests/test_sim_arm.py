@@ -1,0 +1,124 @@
+"""The simulated UR5: kinematics agree with the D-H model, trajectories are tracked to well under
+a millimetre, joint limits refuse before moving, a blocked arm times out instead of hanging."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from pushgrasp.hal.interfaces import HardwareTimeout, JointTrajectory, OutOfWorkspace  # noqa: E402
+from pushgrasp.hal.sim import SimConfig, SimWorld  # noqa: E402
+from pushgrasp.hal.sim.world import FINGERTIP_OFFSET  # noqa: E402
+from pushgrasp.kinematics import dh, ik, trajectory  # noqa: E402
+
+
+def _down(x: float, y: float, z_tip: float) -> np.ndarray:
+    """tool0 pose putting the fingertips at (x, y, z_tip), pointing down, jaw along base x."""
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[:3, 3] = [x, y, z_tip + FINGERTIP_OFFSET]
+    return T
+
+
+@pytest.fixture(scope="module")
+def world() -> SimWorld:
+    return SimWorld(SimConfig(), seed=0)
+
+
+def test_tool0_pose_matches_the_dh_model(world):
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(-2.5, 2.5, size=6)
+        world.data.qpos[:6] = q
+        world._dirty = True
+        assert np.allclose(world.arm.tcp_pose(), dh.fk(q), atol=1e-9)
+    world.reset_robot()
+    assert np.allclose(world.arm.joint_positions(), world.cfg.arm.home_q)
+
+
+def test_moderate_move_is_tracked_within_a_millimetre_at_the_tcp(world):
+    world.reset_robot()
+    q0 = world.arm.joint_positions()
+    T = _down(-0.5, 0.1, 0.05)
+    q1 = ik.ik_nearest(T, q0)
+    world.arm.execute(trajectory.quintic(q0, q1, 1.0))
+    report = world.arm.last_tracking
+    assert report.max_tcp_error <= 1e-3
+    assert report.max_joint_error <= 1e-3
+    # it ends where the kinematics says (fingertip site and tool0)
+    assert np.linalg.norm(world.arm.tcp_pose()[:3, 3] - T[:3, 3]) < 3e-4
+    assert np.linalg.norm(world.arm.fingertip_position() - [-0.5, 0.1, 0.05]) < 3e-4
+    assert np.abs(world.arm.joint_velocities()).max() <= world.cfg.arm.settle_velocity
+    # and a jerk-limited Ruckig move back as well
+    world.arm.execute(trajectory.plan_ruckig(q1, q0))
+    assert world.arm.last_tracking.max_tcp_error <= 1e-3
+
+
+def test_computed_torque_tracks_better_than_pd_with_gravity_compensation():
+    """The measurement behind ArmConfig.controller."""
+    errors = {}
+    for controller in ("computed_torque", "pd_gravcomp"):
+        cfg = SimConfig()
+        cfg.arm.controller = controller
+        w = SimWorld(cfg, seed=0)
+        q0 = w.arm.joint_positions()
+        q1 = ik.ik_nearest(_down(-0.45, -0.1, 0.1), q0)
+        w.arm.execute(trajectory.quintic(q0, q1, 0.8))
+        errors[controller] = w.arm.last_tracking.max_tcp_error
+    assert errors["computed_torque"] < errors["pd_gravcomp"] / 5
+
+
+def test_a_sample_outside_the_joint_limits_is_refused_before_moving(world):
+    world.reset_robot()
+    q0 = world.arm.joint_positions()
+    q1 = q0.copy()
+    q1[2] = 3.3  # elbow limit is +-pi
+    with pytest.raises(OutOfWorkspace, match="elbow_joint"):
+        world.arm.execute(trajectory.quintic(q0, q1, 1.0))
+    assert np.array_equal(world.arm.joint_positions(), q0)
+
+
+class _Straight(JointTrajectory):
+    """A minimal trajectory (anything with duration and at(t) is accepted)."""
+
+    def __init__(self, q0, q1, duration):
+        self.q0, self.q1, self._duration = np.asarray(q0), np.asarray(q1), duration
+
+    @property
+    def duration(self) -> float:
+        return self._duration
+
+    def at(self, t):
+        s = min(max(t / self._duration, 0.0), 1.0)
+        blend = 3 * s**2 - 2 * s**3
+        dblend = (6 * s - 6 * s**2) / self._duration
+        ddblend = (6 - 12 * s) / self._duration**2
+        dq = self.q1 - self.q0
+        return self.q0 + blend * dq, dblend * dq, ddblend * dq
+
+
+def test_any_duration_and_at_trajectory_is_accepted(world):
+    world.reset_robot()
+    q0 = world.arm.joint_positions()
+    q1 = q0 + np.array([0.2, -0.1, 0.1, 0.1, 0.0, -0.3])
+    world.arm.execute(_Straight(q0, q1, 0.7))
+    assert np.abs(world.arm.joint_positions() - q1).max() <= world.cfg.arm.settle_tolerance
+
+
+def test_blocked_arm_raises_timeout_instead_of_hanging():
+    w = SimWorld(SimConfig(), seed=0)
+    q0 = w.arm.joint_positions()
+    q1 = ik.ik_nearest(_down(-0.5, 0.0, -0.06), q0)  # fingertips 6 cm into the table
+    with pytest.raises(HardwareTimeout, match="did not settle"):
+        w.arm.execute(trajectory.quintic(q0, q1, 1.0))
+    assert w.scene.check_fault() is None
+
+
+def test_stop_holds_the_current_position(world):
+    world.reset_robot()
+    q = world.arm.joint_positions()
+    world.arm.stop()
+    world.step(100)
+    assert np.abs(world.arm.joint_positions() - q).max() < 1e-5
