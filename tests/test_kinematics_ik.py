@@ -121,7 +121,7 @@ def _brute_force_nearest(T: np.ndarray, q_ref: np.ndarray, limits: np.ndarray) -
         cost = 0.0
         for j in range(6):
             cands = [s[j] + k * TWO_PI for k in range(-3, 4)]
-            cands = [c for c in cands if limits[j, 0] - 1e-9 <= c <= limits[j, 1] + 1e-9]
+            cands = [c for c in cands if limits[j, 0] - 1e-12 <= c <= limits[j, 1] + 1e-12]
             if not cands:
                 cost = math.inf
                 break

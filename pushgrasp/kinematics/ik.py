@@ -42,9 +42,9 @@ Unreachable poses raise :class:`UnreachableError` with a ``reason``:
 At the exact wrist singularity the solutions form a continuum in theta6; the one with theta6 from
 the reference is returned, or, where the elbow cannot reach with that theta6, the one with the
 nearest theta6 that reaches (:func:`ik_batch` keeps the reference theta6 and marks the branch
-invalid instead). Points exactly on a reach
-boundary (elbow fully stretched, wrist centre on the d4 cylinder) are
-accepted within ``REACH_TOL``; the two branches then coincide and :func:`ik` keeps one copy.
+invalid instead). Points exactly on a reach boundary (elbow fully stretched, wrist centre on the
+d4 cylinder) are accepted within ``REACH_TOL``; the two branches then coincide and :func:`ik`
+keeps one copy.
 Near (not at) the wrist singularity theta6 is determined only to about ``1e-16 / |s5|`` rad; on a
 fully stretched or folded arm that rounding can move the wrist a hair beyond the reach, so there
 theta6 is moved (within that noise) back onto the reachable arc.
@@ -64,8 +64,8 @@ WRIST_SINGULAR_TOL = 1e-10
 REACH_TOL = 1e-10
 #: Below this |sin theta5| a rounding-level change of theta6 may decide the elbow's reach.
 NEAR_SINGULAR_S5 = 1e-6
-#: A joint angle this far (rad) outside its limit counts as on it (and is clipped onto it).
-LIMIT_TOL = 1e-9
+#: A joint angle this far (rad) outside its limit (rounding) counts as on it and is clipped.
+LIMIT_TOL = 1e-12
 #: Two solutions closer than this (max-abs, rad) are the same solution.
 DUPLICATE_TOL = 1e-9
 
@@ -192,15 +192,16 @@ def _solve(rows: list[list[float]], q6_ref: float) -> list[tuple[float, ...]]:
         abs_s5 = math.hypot(u, v)
         a5 = math.atan2(abs_s5, c5)
         wrist_singular = abs_s5 < WRIST_SINGULAR_TOL
-        for t5 in (a5,) if wrist_singular else (a5, -a5):
+        wrist_branches = ((0.0 if c5 > 0 else math.pi),) if wrist_singular else (a5, -a5)
+        for t5 in wrist_branches:
             if wrist_singular:
                 t6 = _singular_theta6(q6_ref, wx, wy, pz - D6 * r22, c1, s1, rows)
-                s5, c5 = 0.0, math.copysign(1.0, c5)
-                t5 = 0.0 if c5 > 0 else math.pi
+                s5 = 0.0
             else:
                 s5 = abs_s5 if t5 > 0 else -abs_s5
                 t6 = math.atan2(-v / s5, u / s5)  # eq. 17
             c5 = math.cos(t5)
+            reached = False
             for retry in (False, True):
                 s6, c6 = math.sin(t6), math.cos(t6)
                 # wrist-1 origin: P04 = P05 + d5 (s6 x + c6 y), then in frame 1 (planar X, Y).
@@ -211,7 +212,8 @@ def _solve(rows: list[list[float]], q6_ref: float) -> list[tuple[float, ...]]:
                 # eqs 18-20: elbow.
                 d2 = X * X + Y * Y
                 c3 = (d2 - _A2SQ_A3SQ) / _TWO_A2A3
-                if -1.0 - REACH_TOL <= c3 <= 1.0 + REACH_TOL:
+                reached = -1.0 - REACH_TOL <= c3 <= 1.0 + REACH_TOL
+                if reached:
                     break
                 if not retry and not wrist_singular and abs_s5 < NEAR_SINGULAR_S5:
                     # theta6 is only known to ~eps / |s5| here: move it within that noise onto
@@ -222,9 +224,7 @@ def _solve(rows: list[list[float]], q6_ref: float) -> list[tuple[float, ...]]:
                         continue
                 failures.append(("too_far" if c3 > 0 else "too_close", math.sqrt(d2)))
                 break
-            else:  # pragma: no cover - the loop always breaks
-                pass
-            if not -1.0 - REACH_TOL <= c3 <= 1.0 + REACH_TOL:
+            if not reached:
                 continue
             # theta234 from R14's first column: w = R (c5 c6, -c5 s6, -s5).
             k1, k2 = c5 * c6, -c5 * s6
@@ -262,9 +262,9 @@ def ik(T: np.ndarray, q6_ref: float = 0.0) -> np.ndarray:
     """Every IK solution of pose ``T`` (4, 4) of ``tool0`` in ``base``, shape (n, 6), n <= 8.
 
     Angles in (-pi, pi]; at singular poses coinciding branches are returned once. At the wrist
-    singularity theta6 = ``q6_ref`` (wrapped). Raises :class:`UnreachableError` if there is no
-    solution.
-    Order: shoulder branch (+, -) x wrist branch (+theta5, -theta5) x elbow (+theta3, -theta3).
+    singularity theta6 = ``q6_ref`` (wrapped) where the elbow reaches with it. Raises
+    :class:`UnreachableError` if there is no solution. Order: shoulder branch (+, -) x wrist
+    branch (+theta5, -theta5) x elbow (+theta3, -theta3).
     """
     return np.array(_solve(_check_pose(T), _wrap(float(q6_ref))))
 
