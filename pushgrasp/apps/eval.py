@@ -232,7 +232,7 @@ def merged_model_config(cfg: DictConfig) -> DictConfig:
     trained = OmegaConf.load(run_cfg)
     if "model" in trained:
         cfg = cfg.copy()
-        OmegaConf.update(cfg, "model", trained.model, merge=False)
+        OmegaConf.update(cfg, "model", trained.model, merge=True)
     return cfg
 
 
