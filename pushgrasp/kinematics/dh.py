@@ -66,11 +66,13 @@ JOINT_LIMITS.setflags(write=False)
 
 def _check_q(q: object) -> tuple[float, float, float, float, float, float]:
     try:
-        q1, q2, q3, q4, q5, q6 = (float(v) for v in q)  # type: ignore[union-attr]
+        values = q.tolist() if isinstance(q, np.ndarray) else [float(v) for v in q]  # type: ignore[attr-defined,union-attr]
+        q1, q2, q3, q4, q5, q6 = values
+        total = q1 + q2 + q3 + q4 + q5 + q6  # NaN or inf in any entry makes it non-finite
     except (TypeError, ValueError) as exc:
         raise ValueError(f"q must be 6 joint angles in radians, got {q!r}") from exc
-    if not all(map(math.isfinite, (q1, q2, q3, q4, q5, q6))):
-        raise ValueError(f"q must be finite, got {q!r}")
+    if not isinstance(total, float | int) or not math.isfinite(total):
+        raise ValueError(f"q must be 6 finite numbers, got {q!r}")
     return q1, q2, q3, q4, q5, q6
 
 
@@ -101,12 +103,12 @@ def fk(q: np.ndarray) -> np.ndarray:
     # Premultiply by A_1 = Rz(q1) Tz(d1) Rx(pi/2): R01 = [[c1, 0, s1], [s1, 0, -c1], [0, 1, 0]].
     return np.array(
         [
-            [c1 * m00 + s1 * m20, c1 * m01 + s1 * m21, c1 * m02 + s1 * m22, c1 * px + s1 * pz],
-            [s1 * m00 - c1 * m20, s1 * m01 - c1 * m21, s1 * m02 - c1 * m22, s1 * px - c1 * pz],
-            [m10, m11, m12, D1 + py],
-            [0.0, 0.0, 0.0, 1.0],
-        ]
-    )
+            c1 * m00 + s1 * m20, c1 * m01 + s1 * m21, c1 * m02 + s1 * m22, c1 * px + s1 * pz,
+            s1 * m00 - c1 * m20, s1 * m01 - c1 * m21, s1 * m02 - c1 * m22, s1 * px - c1 * pz,
+            m10, m11, m12, D1 + py,
+            0.0, 0.0, 0.0, 1.0,
+        ]  # fmt: skip
+    ).reshape(4, 4)
 
 
 def link_transform(i: int, theta: float) -> np.ndarray:
