@@ -49,9 +49,10 @@ class TrackingReport:
     """How well the last ``SimArm.execute`` followed its trajectory.
 
     ``max_joint_error``: max over time and joints of |q - q_d| (rad) while the trajectory ran;
-    ``max_tcp_error``: max distance (m) between the fingertip centre at q and at q_d (first order,
-    |J_tcp (q_d - q)|); ``final_joint_error``: |q - q_end| max after settling; ``duration``: the
-    trajectory's duration (s); ``settle_time``: simulated time spent settling afterwards (s).
+    ``max_tcp_error``: max distance (m) between the fingertip centre at q and at q_d (exact
+    kinematics, sampled at 125 Hz); ``final_joint_error``: |q - q_end| max after settling;
+    ``duration``: the trajectory's duration (s); ``settle_time``: simulated time spent settling
+    afterwards (s).
     """
 
     max_joint_error: float
@@ -94,6 +95,19 @@ def _samples(trajectory: JointTrajectory, duration: float, dt: float, n: int
     for k in range(n + 1):
         out[:, k] = trajectory.at(min(k * dt, duration))
     return out[0], out[1], out[2]
+
+
+def _tracking_errors(world: SimWorld, q_d: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+    """Max joint error (rad) over all steps and max fingertip distance (m) between the desired
+    and the reached joints, the latter from exact forward kinematics at 125 Hz (every 4th 2 ms
+    step, the UR5 CB3's control rate) and at the step of the largest joint error."""
+    if len(q) == 0:
+        return 0.0, 0.0
+    err = np.abs(q_d - q).max(axis=1)
+    worst = int(np.argmax(err))
+    idx = np.unique(np.r_[np.arange(0, len(q), 4), len(q) - 1, worst])
+    tcp = np.linalg.norm(world.tcp_points(q_d[idx]) - world.tcp_points(q[idx]), axis=1)
+    return float(err[worst]), float(tcp.max())
 
 
 class SimArm(_SimDevice, Arm):
@@ -163,18 +177,15 @@ class SimArm(_SimDevice, Arm):
                 f"at {q_d[k, j]:.4f} rad, outside its limits [{limits[j, 0]:.4f}, "
                 f"{limits[j, 1]:.4f}]; plan a path inside the limits"
             )
-        max_joint = 0.0
-        max_tcp = 0.0
-        jacp = np.zeros((3, w.model.nv))
+        qs = np.empty((n, 6))
+        qpos = w.data.qpos
         for k in range(n):
-            w.set_arm_target(q_d[k], qd_d[k], qdd_d[k])
+            w._arm_target = (q_d[k], qd_d[k], qdd_d[k])
             w.step_once()
-            err = q_d[k + 1] - w.data.qpos[w.arm_qpos]
-            max_joint = max(max_joint, float(np.abs(err).max()))
-            mujoco.mj_jacSite(w.model, w.data, jacp, None, w.tcp_site_id)
-            max_tcp = max(max_tcp, float(np.linalg.norm(jacp[:, w.arm_dof] @ err)))
+            qs[k] = qpos[:6]
             if k % 50 == 49:
                 w.raise_on_fault()
+        max_joint, max_tcp = _tracking_errors(w, q_d[1:], qs)
         # settle on the final sample
         a = w.cfg.arm
         w.set_arm_target(q_d[-1], np.zeros(6), np.zeros(6))

@@ -393,6 +393,15 @@ class SimWorld:
         self._pd_kp = np.asarray(self.cfg.arm.pd_kp, dtype=float)
         self._pd_kd = np.asarray(self.cfg.arm.pd_kd, dtype=float)
         self._vec = np.zeros(m.nv)
+        self._acc = np.zeros(6)
+        self._tmp = np.zeros(6)
+        self._kp = float(self.cfg.arm.kp)
+        self._kd = float(self.cfg.arm.kd)
+        fa = self.finger_act
+        if not np.array_equal(fa, np.arange(fa[0], fa[0] + len(fa))):
+            raise RuntimeError("the RG2 finger servos must be consecutive actuators")
+        self._finger_act_slice = slice(int(fa[0]), int(fa[0]) + len(fa))
+        self._scratch = mujoco.MjData(m)
         self._Ma = np.zeros(m.nv)
         self._arm_target = (np.zeros(6), np.zeros(6), np.zeros(6))
         self._grip_ctrl = float(m.actuator_ctrlrange[self.finger_act[0], 1])
@@ -414,6 +423,7 @@ class SimWorld:
         self._grip_ctrl = self._grip_goal = half
         self._grip_rate = 0.0
         d.ctrl[self.finger_act] = half
+        d.ctrl[:6] = 0.0
         self.set_gripper_force(self.cfg.gripper.default_force)
         mujoco.mj_forward(self.model, d)
         self._dirty = False
@@ -429,6 +439,7 @@ class SimWorld:
         self._grip_rate = float(rate)
         # restart the ramp from where the fingers are (never jump the servo target)
         self._grip_ctrl = float(np.clip(self.data.qpos[self.finger_qpos].mean(), lo, hi))
+        self.data.ctrl[self._finger_act_slice] = self._grip_ctrl
 
     def gripper_ramp_done(self) -> bool:
         return self._grip_ctrl == self._grip_goal
@@ -437,32 +448,43 @@ class SimWorld:
         self.model.actuator_forcerange[self.finger_act] = [-float(force), float(force)]
 
     def _arm_torque(self) -> np.ndarray:
-        """Eq. 29 as computed torque: M(q) (qdd_d + Kp e + Kd de) + C qd + G - passive."""
-        m, d, a = self.model, self.data, self.cfg.arm
+        """Eq. 29 as computed torque: M(q) (qdd_d + Kp e + Kd de) + C qd + G - passive.
+
+        Written with in-place numpy on preallocated buffers: it runs at every physics step."""
+        m, d = self.model, self.data
         q_d, qd_d, qdd_d = self._arm_target
-        dof = self._arm_slice
-        q = d.qpos[self._arm_qslice]
-        qd = d.qvel[dof]
+        a = self._acc
         if self._computed_torque:
-            self._vec[dof] = qdd_d + a.kp * (q_d - q) + a.kd * (qd_d - qd)
+            np.subtract(q_d, d.qpos[:6], out=a)
+            a *= self._kp
+            np.subtract(qd_d, d.qvel[:6], out=self._tmp)
+            self._tmp *= self._kd
+            a += self._tmp
+            a += qdd_d
+            self._vec[:6] = a
             mujoco.mj_mulM(m, d, self._Ma, self._vec)
-            tau = self._Ma[dof] + d.qfrc_bias[dof]
+            tau = self._Ma[:6] + d.qfrc_bias[:6]
         else:
-            tau = self._pd_kp * (q_d - q) + self._pd_kd * (qd_d - qd) + d.qfrc_bias[dof]
-        return tau - d.qfrc_passive[dof]
+            tau = self._pd_kp * (q_d - d.qpos[:6]) + self._pd_kd * (qd_d - d.qvel[:6]) \
+                + d.qfrc_bias[:6]
+        tau -= d.qfrc_passive[:6]
+        return tau
 
     def step_once(self) -> None:
         """One physics step with the arm and gripper controllers in the loop."""
         m, d = self.model, self.data
         mujoco.mj_step1(m, d)
-        d.ctrl[self._arm_slice] = self._arm_torque()
-        if self._grip_ctrl != self._grip_goal:
+        d.ctrl[:6] = self._arm_torque()
+        goal = self._grip_goal
+        if self._grip_ctrl != goal:
             delta = self._grip_rate * m.opt.timestep
-            if abs(self._grip_goal - self._grip_ctrl) <= delta:
-                self._grip_ctrl = self._grip_goal
+            if abs(goal - self._grip_ctrl) <= delta:
+                self._grip_ctrl = goal
+            elif goal > self._grip_ctrl:
+                self._grip_ctrl += delta
             else:
-                self._grip_ctrl += np.sign(self._grip_goal - self._grip_ctrl) * delta
-        d.ctrl[self.finger_act] = self._grip_ctrl
+                self._grip_ctrl -= delta
+            d.ctrl[self._finger_act_slice] = self._grip_ctrl
         mujoco.mj_step2(m, d)
         self._dirty = True
 
@@ -470,6 +492,18 @@ class SimWorld:
         """``n`` physics steps, the arm holding its target."""
         for _ in range(int(n)):
             self.step_once()
+
+    def tcp_points(self, q: np.ndarray) -> np.ndarray:
+        """Fingertip-centre positions (N, 3) in base for arm joint vectors ``q`` (N, 6), from the
+        simulator's own kinematics (fingers as they are now)."""
+        m, sd = self.model, self._scratch
+        sd.qpos[:] = self.data.qpos
+        out = np.empty((len(q), 3))
+        for i, qi in enumerate(q):
+            sd.qpos[:6] = qi
+            mujoco.mj_kinematics(m, sd)
+            out[i] = sd.site_xpos[self.tcp_site_id]
+        return out
 
     def sync(self) -> None:
         """Recompute positions after stepping (MuJoCo's derived quantities lag one step)."""
