@@ -28,9 +28,11 @@ class PrimitiveConfig:
     lift_height: float = 0.12  # after closing, the fingertips rise this far straight up
     # -- grasp ------------------------------------------------------------------------------------
     grasp_depth: float = 0.03  # the fingertips go this far below the surface point (paper: 3 cm)
-    # Lowest fingertip height of a grasp. VPG stops its RG2 tip point 2 cm above the table; that
-    # point is the pad centre, ~1 cm above the fingertip ends: ends at ~1 cm, pads over the table.
-    grasp_min_height: float = 0.010
+    # Lowest fingertip height of a grasp. VPG stops its RG2 tip point 2 cm above the table, but
+    # that point sits higher up the fingers than the fingertip ends we use as TCP; 6 mm lets the
+    # pads reach flat objects (a 1 cm fork handle, scissors) while clearing the table by far more
+    # than the sim's ~0.3 mm tracking error (raise it for a real cell's calibration error).
+    grasp_min_height: float = 0.006
     grasp_width: float | None = None  # m the fingers open to before a grasp (None: fully open)
     grasp_force: float = 40.0  # N (RG2 3-40 N; VPG closes at full force)
     # Eq. 42: success if the finger gap after the lift exceeds this (antipodal distance, m).

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -46,9 +46,11 @@ from pushgrasp.control.motion import (
     joint_move,
     linear_path,
     solve_ik,
+    tcp_from_tool0,
     top_down_pose,
 )
-from pushgrasp.hal.interfaces import Arm, Gripper, OutOfWorkspace
+from pushgrasp.hal.interfaces import Arm, Gripper, HardwareTimeout, OutOfWorkspace
+from pushgrasp.kinematics import dh
 from pushgrasp.workspace import Workspace
 
 __all__ = ["PrimitiveConfig", "PushResult", "GraspPlan", "PushPlan", "push", "grasp",
@@ -66,6 +68,7 @@ class PushResult:
     length: float
     clipped: bool
     jaw_angle: float
+    blocked: bool = False  # the descent or the stroke was stopped by an object (see module doc)
 
 
 @dataclass
@@ -82,6 +85,7 @@ class GraspPlan:
 
     jaw_angle: float
     grasp_point: np.ndarray
+    approach_height: float  # z of the TCP above the grasp point (start of the descent)
     approach: _Segment
     descend: _Segment
     lift: _Segment
@@ -196,7 +200,7 @@ def plan_grasp(q_now: np.ndarray, x: float, y: float, z: float, theta: float,
     T_grasp = top_down_pose(x, y, z_grasp, jaw)
     lift = _segment_linear(descend.q_end, T_grasp, np.array([x, y, z_lift]), cfg, limits,
                            cfg.linear_velocity, "grasp lift")
-    return GraspPlan(jaw, p_grasp, approach, descend, lift)
+    return GraspPlan(jaw, p_grasp, z_above, approach, descend, lift)
 
 
 def plan_push(q_now: np.ndarray, x: float, y: float, z: float, theta: float,
@@ -239,6 +243,24 @@ def _run(arm: Arm, segment: _Segment) -> None:
         arm.execute(segment.trajectory)
 
 
+def _run_guarded(arm: Arm, segment: _Segment, cfg: PrimitiveConfig, limits: np.ndarray,
+                 z_retreat: float) -> bool:
+    """Run a motion that an object may block (a descent onto clutter, a push stroke).
+
+    If the arm cannot reach the end (``HardwareTimeout``: it stalled against something), back
+    off straight up to ``z_retreat`` and return False; True if the motion completed."""
+    try:
+        _run(arm, segment)
+        return True
+    except HardwareTimeout:
+        q = arm.joint_positions()
+        T = tcp_from_tool0(dh.fk(q), cfg)
+        p_up = np.array([T[0, 3], T[1, 3], max(z_retreat, T[2, 3])])
+        arm.execute(linear_path(q, T, p_up, cfg, limits, cfg.linear_velocity, "back off",
+                                q_start=q))
+        return False
+
+
 def _go_home(arm: Arm, cfg: PrimitiveConfig, limits: np.ndarray) -> None:
     if not cfg.return_home or cfg.home_joints is None:
         return
@@ -268,8 +290,14 @@ def grasp(arm: Arm, gripper: Gripper, x: float, y: float, z: float, theta: float
         check_joints(cfg.home_joints, limits, "home_joints")
     _open_for_grasp(gripper, cfg)
     _run(arm, plan.approach)
-    _run(arm, plan.descend)
-    gripper.close(cfg.grasp_force)
+    z_above = float(plan.approach_height)
+    if not _run_guarded(arm, plan.descend, cfg, limits, z_above):
+        _go_home(arm, cfg, limits)  # the fingers landed on an object: a failed grasp
+        return False
+    try:
+        gripper.close(cfg.grasp_force)
+    except HardwareTimeout:
+        pass  # the fingers did not come to rest (an object sliding between them): lift and see
     _run(arm, plan.lift)
     success = gripper.width() > cfg.grasp_success_width
     _go_home(arm, cfg, limits)
@@ -289,8 +317,18 @@ def push(arm: Arm, gripper: Gripper, x: float, y: float, z: float, theta: float,
     if gripper.width() > 0.001:
         gripper.close(cfg.grasp_force)
     _run(arm, plan.approach)
-    _run(arm, plan.descend)
-    _run(arm, plan.push)
-    _run(arm, plan.retreat)
+    res = plan.result
+    z_retreat = res.start[2] + cfg.push_retreat_height
+    if not _run_guarded(arm, plan.descend, cfg, limits, z_retreat):
+        result = replace(res, end=res.start, length=0.0, blocked=True)
+    elif not _run_guarded(arm, plan.push, cfg, limits, z_retreat):
+        T = tcp_from_tool0(dh.fk(arm.joint_positions()), cfg)
+        d = np.array([math.cos(res.theta), math.sin(res.theta)])
+        done = float(np.clip((T[:2, 3] - res.start[:2]) @ d, 0.0, res.length))
+        end = (res.start[0] + done * d[0], res.start[1] + done * d[1], res.start[2])
+        result = replace(res, end=end, length=done, blocked=True)
+    else:
+        _run(arm, plan.retreat)
+        result = res
     _go_home(arm, cfg, limits)
-    return plan.result
+    return result

@@ -5,7 +5,7 @@ approach_height: 0.10
 travel_height: 0.15
 lift_height: 0.12
 grasp_depth: 0.03          # paper: 3 cm below the surface point
-grasp_min_height: 0.010
+grasp_min_height: 0.006
 grasp_width: null          # null: open fully (RG2 110 mm)
 grasp_force: 40.0
 grasp_success_width: 0.005 # eq. 42 antipodal-distance threshold (m)

@@ -16,11 +16,13 @@ Conventions chosen here (the issue was silent):
   cups, a banana, a screwdriver, scissors, a steel fork and wrench); each geom's density is set so
   the object's total mass equals ``ShapeInfo.mass`` and MuJoCo computes the inertia from the geoms.
 * Friction: 0.6 for the blocks, 0.35-0.6 for the novel objects (metal tools and the bottle are
-  slippery). Round objects use ``condim=6`` with a small rolling friction so a cylinder that lands
-  on its side stops rolling; the others use ``condim=4`` (torsional friction keeps a grasped
+  slippery). Round objects (cylinder, bottle, banana, screwdriver) use ``condim=6`` with a small
+  rolling friction (2 mm) so a cylinder that lands on its side stops rolling; the others use
+  ``condim=4`` (torsional friction keeps a grasped
   object from spinning between the fingers). Collision geometry is kept to <= 7 geoms per object.
 * The arch's opening is rectangular (two legs and a beam), not VPG's round cut-out; the cups'
-  walls are 8 flat staves over a base disc; the scissors' finger rings are solid discs.
+  walls are 8 flat staves (6 mm: thinner staves let a face-on pinch slip through MuJoCo's
+  box-box contact) over a base disc; the scissors' finger rings are solid discs.
 
 ``add_object(body, spec)`` builds the geoms in a small child ``MjSpec`` and attaches them to the
 free body the scene manager made (``MjsBody.attach_frame``), which copies any mesh assets into
@@ -191,7 +193,7 @@ def _mesh_part(polygon, half_depth, plane) -> Part:
     return Part("mesh", vertices=verts, faces=faces)
 
 
-def _cup_parts(radius: float, height: float, wall: float = 0.004, base: float = 0.005
+def _cup_parts(radius: float, height: float, wall: float = 0.006, base: float = 0.005
                ) -> list[Part]:
     """An open cup standing on its base: a base disc and 8 wall staves (above the base)."""
     h = 0.5 * height
@@ -348,12 +350,11 @@ def _build_library() -> dict[str, ShapeInfo]:
                      Part("cylinder", (0.013, 0.021), (0.105, 0.0, 0.0), tuple(_axis_quat("x")))],
           0.12, 0.45, "plastic bottle lying on its side, 19 cm long, d 6.4 cm",
           condim=6, rolling=0.003)
-    novel("cup_small", _cup_parts(0.030, 0.060), 0.04, 0.5, "open cup d 6 x 6 cm, upright",
-          condim=6, rolling=0.002)
-    novel("cup_medium", _cup_parts(0.0375, 0.080), 0.06, 0.5, "open cup d 7.5 x 8 cm, upright",
-          condim=6, rolling=0.002)
-    novel("cup_large", _cup_parts(0.045, 0.095), 0.09, 0.5, "open cup d 9 x 9.5 cm, upright",
-          condim=6, rolling=0.002)
+    # Cups keep condim 4: their octagonal walls do not roll, and rolling friction on the flat
+    # stave-to-pad contacts let a face-on grasp slip.
+    novel("cup_small", _cup_parts(0.030, 0.060), 0.04, 0.5, "open cup d 6 x 6 cm, upright")
+    novel("cup_medium", _cup_parts(0.0375, 0.080), 0.06, 0.5, "open cup d 7.5 x 8 cm, upright")
+    novel("cup_large", _cup_parts(0.045, 0.095), 0.09, 0.5, "open cup d 9 x 9.5 cm, upright")
     novel("banana", _banana_parts(), 0.12, 0.6, "curved banana, about 18 cm long, d 3.4 cm",
           condim=6, rolling=0.003)
     # Screwdriver along x: handle d 2.8 x 10 cm, shaft d 0.7 x 10 cm, both on one axis.
