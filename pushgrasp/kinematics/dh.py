@@ -25,9 +25,11 @@ Where the paper differs, and why we follow the table above:
   ``[s3 c3 0 a3 s3]``.
 * Table 1 gives ``d5 = 0.09456`` where eq. 1 gives ``0.09465``; the robot (and the URDF) has
   ``0.09465``. Table 1 also rounds ``d1`` to 0.0891 (eq. 1: 0.089); we use UR's 0.089159.
-* Eqs 3-4 (closed forms of the product) carry further sign slips; :func:`fk` is the exact product
-  of eq. 2, written out by hand (joints 2-4 are parallel, so ``theta_2 + theta_3 + theta_4`` enters
-  as one angle) and verified against Pinocchio's model of the URDF.
+* The closed forms of eqs 3-4 carry further slips (``a_x = s1 c5 - c1 c234`` lacks the factor
+  ``s5`` on its second term, ``n_x`` has ``+ c1 s234 s6`` for ``- c1 s234 s6``, ``p_y`` has
+  ``a2 c2 c1`` for ``a2 c2 s1``). :func:`fk` is the exact product of eq. 2, written out by hand
+  (joints 2-4 are parallel, so ``theta_2 + theta_3 + theta_4`` enters as one angle) and verified
+  against Pinocchio's and MuJoCo's models of the URDF.
 
 Joint limits (:data:`JOINT_LIMITS`): +-2 pi for every joint except the elbow, which is +-pi as in
 example-robot-data's ``ur5_robot.urdf`` (beyond that the forearm hits the upper arm).

@@ -36,7 +36,9 @@ Unreachable poses raise :class:`UnreachableError` with a ``reason``:
 * ``"too_far"``: the wrist-1 origin is farther from the shoulder than ``|a2| + |a3| = 0.81725``
   (for at least one shoulder / wrist branch; the others fail as well);
 * ``"too_close"``: on every branch the wrist-1 origin is closer to the shoulder than
-  ``|a2| - |a3| = 0.03275`` (rare: the two wrist branches put it ``2 d5`` apart);
+  ``|a2| - |a3| = 0.03275`` (kept for completeness: the UR5's offsets make it practically
+  impossible, since the two wrist branches put the wrist-1 origin ``2 d5`` apart; a too-close
+  branch comes with a reachable or a too-far one);
 * ``"joint_limits"``: solutions exist but none is inside the joint limits (:func:`ik_nearest`).
 
 At the exact wrist singularity the solutions form a continuum in theta6; the one with theta6 from
