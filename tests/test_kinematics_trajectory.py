@@ -152,3 +152,24 @@ def test_joint_limits_reject_non_positive_values() -> None:
         JointLimits(max_velocity=(1.0, 2.0))
     with pytest.raises(ValueError, match="q1"):
         plan_ruckig(np.zeros(6), np.zeros(3))
+
+
+def test_ruckig_zero_length_move_has_zero_duration() -> None:
+    q = np.full(6, 0.3)
+    tr = plan_ruckig(q, q)
+    assert tr.duration == 0.0
+    t, qs, qds, _ = tr.sample(0.01)
+    assert len(t) == 1
+    np.testing.assert_allclose(qs[0], q)
+    np.testing.assert_allclose(qds[0], 0.0)
+
+
+def test_sample_grid_is_k_dt_then_the_end() -> None:
+    """The grid is t_k = k dt for k dt < duration, then duration (what the simulator expects)."""
+    tr = plan_ruckig(np.zeros(6), np.full(6, 0.1))
+    dt = 0.002
+    t, *_ = tr.sample(dt)
+    n = math.ceil(tr.duration / dt)
+    assert len(t) == n + 1
+    np.testing.assert_allclose(t[:-1], np.arange(n) * dt, atol=1e-15)
+    assert t[-1] == tr.duration
