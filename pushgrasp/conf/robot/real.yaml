@@ -21,7 +21,7 @@ still_velocity: 0.02      # rad/s: joints still
 start_timeout: 2.0        # s for the controller to start a program
 settle_timeout: 2.0       # s past the nominal duration before a motion times out (stopj sent)
 stop_deceleration: 3.0    # rad/s^2, stopj
-done_register: 23         # output int register each program sets to its token when it ends
+done_register: 23         # output int register: each program writes -token first, +token last
 dry_run: false            # true: log the URScript instead of sending it
 workspace:                # the tabletop box in the robot base frame (m)
   x_min: -0.724

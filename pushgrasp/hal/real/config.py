@@ -17,8 +17,9 @@ issue was silent:
   input, which UR's old IO numbering, and VPG, call "analog input 2") and mapped linearly from
   volts to metres; in ``urcap`` mode each script writes ``rg_get_width()`` (mm) to an output
   float register that is read back over RTDE.
-- Every program ends with ``write_output_integer_register(done_register, token)``: the RTDE
-  stream then says unambiguously that this program ran to its end.
+- Every program starts by writing ``-token`` and ends by writing ``+token`` to the output
+  integer register ``done_register``: the RTDE stream then says unambiguously that this program
+  started and that it ran to its end.
 """
 
 from __future__ import annotations
@@ -123,8 +124,8 @@ class RealConfig:
     start_timeout: float = 2.0  # s for the controller to start a program
     settle_timeout: float = 2.0  # s after the nominal duration before a motion times out
     stop_deceleration: float = 3.0  # rad/s^2 for stopj
-    #: Output integer register each program sets to a fresh token as its last statement, so
-    #: completion is seen in the RTDE stream (a program that stops without it was aborted).
+    #: Output integer register each program sets to -token first and +token last, so start and
+    #: completion are seen in the RTDE stream (a program that stops between was aborted).
     done_register: int = 23
     dry_run: bool = False  # log the URScript instead of sending it
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)

@@ -130,14 +130,19 @@ class URConnection:
                      ) -> tuple[rtde.State, int]:
         """Send one program after the latch and state checks.
 
-        The program ends by writing a fresh token to ``done_register``. Returns the state it was
-        sent against (its ``seq`` marks where to start waiting) and the token."""
+        The program's first statement writes ``-token`` and its last ``+token`` to
+        ``done_register``, so the state stream says unambiguously that *this* program started
+        and that it ran to its end (the runtime state alone cannot tell the tail of the previous
+        program from the start of this one). Returns the state it was sent against (its ``seq``
+        marks where to start waiting) and the token."""
         self.guard.require_clear()
         state = self.state()
         self.guard.check_state(state)
-        self._token = (self._token + 1) % 2**31
+        self._token = self._token % (2**31 - 2) + 1
         token = self._token
-        body = list(lines) + [us.write_output_integer_register(self.cfg.done_register, token)]
+        reg = self.cfg.done_register
+        body = [us.write_output_integer_register(reg, -token), *lines,
+                us.write_output_integer_register(reg, token)]
         self.script.send(us.program(body, name))
         return state, token
 
@@ -158,16 +163,17 @@ class URConnection:
     def wait_until(self, done, what: str, token: int, after_seq: int,
                    total_timeout: float) -> rtde.State:
         """Follow the state stream until ``done(state, finished)`` is true, where ``finished``
-        says the program wrote ``token`` (ran to its end).
+        says the program wrote ``+token`` (ran to its end).
 
         Every state is checked for stops (:class:`ProtectiveStop`, latched). A program that
-        stops without writing its token (aborted on the pendant, or a runtime error) latches a
-        protective stop. :class:`HardwareTimeout` (after sending ``stopj``) when the program has
-        not started within ``start_timeout`` or ``total_timeout`` passes.
+        started (wrote ``-token``) and stopped without finishing (aborted on the pendant, or a
+        runtime error) latches a protective stop. :class:`HardwareTimeout` (after sending
+        ``stopj``) when the program has not started within ``start_timeout`` or
+        ``total_timeout`` passes.
         """
         t0 = time.monotonic()
         seq = after_seq
-        saw_playing = False
+        started = False
         start_timeout = self.cfg.start_timeout
         while True:
             try:
@@ -178,17 +184,16 @@ class URConnection:
             seq = st.seq
             self.guard.check_state(st)
             elapsed = time.monotonic() - t0
-            runtime = int(st["runtime_state"])
-            finished = int(st[self.done_field]) == token
-            if runtime == rtde.RUNTIME_PLAYING:
-                saw_playing = True
+            mark = int(st[self.done_field])
+            finished = mark == token
+            started = started or finished or mark == -token
             if done(st, finished):
                 return st
-            if not finished and saw_playing and runtime == rtde.RUNTIME_STOPPED:
+            if started and not finished and int(st["runtime_state"]) == rtde.RUNTIME_STOPPED:
                 raise self.guard.latch(
                     f"the program for {what} stopped before its end (stopped on the pendant, or "
                     f"a runtime error){self.recent_messages()}")
-            if not finished and not saw_playing and elapsed > start_timeout:
+            if not started and elapsed > start_timeout:
                 self.send_stop(f"{what} did not start")
                 raise HardwareTimeout(
                     f"{what}: the controller did not run the program within {start_timeout} s"
