@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 
 from pushgrasp.control import motion, primitives
 from pushgrasp.control.config import PrimitiveConfig
-from pushgrasp.hal.interfaces import Arm, Gripper, OutOfWorkspace
+from pushgrasp.hal.interfaces import Arm, Gripper, HardwareTimeout, OutOfWorkspace
 from pushgrasp.kinematics import dh
 from pushgrasp.workspace import Workspace
 
@@ -308,3 +308,41 @@ def test_primitives_take_the_yaml_config():
     arm, gripper, _ = _devices(closed_width=0.04)
     assert primitives.grasp(arm, gripper, -0.5, 0.0, 0.05, 0.0, WS, cfg)
     primitives.push(arm, gripper, -0.5, 0.0, 0.02, 1.0, WS, cfg)
+
+
+class BlockingArm(FakeArm):
+    """Stalls (HardwareTimeout) on trajectory number ``block_at``, halfway along it."""
+
+    def __init__(self, block_at, **kw):
+        super().__init__(**kw)
+        self.block_at = block_at
+        self.calls = 0
+
+    def execute(self, trajectory):
+        self.calls += 1
+        if self.calls == self.block_at:
+            self.q = np.asarray(trajectory.at(0.5 * trajectory.duration)[0])
+            self.log.append("blocked")
+            raise HardwareTimeout("fake arm: stalled against an object")
+        super().execute(trajectory)
+
+
+def test_grasp_landing_on_an_object_backs_off_and_fails():
+    log = []
+    arm, gripper = BlockingArm(2, log=log), FakeGripper(0.05, log=log)
+    assert primitives.grasp(arm, gripper, -0.5, 0.0, 0.05, 0.0, WS, CFG) is False
+    assert log == ["execute", "blocked", "execute", "execute"]  # back off, home; never closes
+    back_off = tcp_positions(arm, OFFSET, 1)
+    assert np.abs(back_off[:, :2] - (-0.5, 0.0)).max() < 1e-4  # straight up
+    assert back_off[-1, 2] == pytest.approx(CFG.travel_height)
+    assert np.allclose(arm.q, CFG.home_joints)
+
+
+def test_push_stroke_blocked_reports_the_distance_done():
+    log = []
+    arm, gripper = BlockingArm(3, log=log), FakeGripper(0.0, log=log)
+    res = primitives.push(arm, gripper, -0.5, 0.0, 0.02, 0.0, WS, CFG)
+    assert res.blocked and 0.02 < res.length < 0.08  # the quintic is halfway in time: ~half
+    assert res.end[0] == pytest.approx(-0.5 + res.length) and res.end[1] == pytest.approx(0.0)
+    assert log == ["close", "execute", "execute", "blocked", "execute", "execute"]
+    assert tcp_positions(arm, OFFSET, 2)[-1, 2] == pytest.approx(0.02 + CFG.push_retreat_height)

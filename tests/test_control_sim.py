@@ -90,3 +90,40 @@ def test_push_moves_a_block_8_to_12_cm_along_theta(world, rotation):
     assert res.length == pytest.approx(0.10) and not res.clipped
     assert tracking[2] <= 1e-3  # TCP tracking error during the push stroke (target <= 1 mm)
     assert world.scene.check_fault() is None
+
+
+def test_fingers_landing_on_a_long_object_fail_without_a_fault(world):
+    # the open jaw (11 cm) straddles the 19 cm bottle's axis: the fingers land on it
+    world.scene.place([ObjectSpec("bottle", (0.2, 0.4, 0.8), (-0.5, 0.0, 0.033))])
+    before = _cube_state(world).copy()
+    ok = primitives.grasp(world.arm, world.gripper, -0.5, 0.0, 0.064, 0.0, world.workspace, CFG)
+    assert ok is False
+    assert world.scene.check_fault() is None
+    assert np.allclose(world.arm.joint_positions(), CFG.home_joints, atol=1e-3)
+    assert np.linalg.norm(_cube_state(world)[:2, 3] - before[:2, 3]) < 0.03
+
+
+def test_novel_objects_are_graspable_but_not_trivially(world):
+    """Grasp each novel object at the centre of its largest part, jaw at 0, 45 and 90 degrees
+    to the object's x axis: every object can be grasped, not every grasp succeeds."""
+    from pushgrasp.hal.sim.objects import NOVEL_SHAPES, SHAPES
+
+    results = {}
+    for name in NOVEL_SHAPES:
+        info = SHAPES[name]
+        part = max(info.parts, key=lambda p: p.volume)
+        results[name] = []
+        for theta in (0.0, math.pi / 4, math.pi / 2):
+            world.scene.place([ObjectSpec(name, (0.5, 0.5, 0.5),
+                                          (-0.5, 0.0, info.half_extents[2] + 0.001))])
+            T = _cube_state(world)
+            p = T[:3, :3] @ np.array(part.pos) + T[:3, 3]
+            top = T[2, 3] + info.half_extents[2]  # top of the bounding box: what a heightmap sees
+            ok = primitives.grasp(world.arm, world.gripper, p[0], p[1], top, theta,
+                                  world.workspace, CFG)
+            results[name].append(bool(ok and _cube_state(world)[2, 3] > 0.08))
+            world.gripper.open()
+            assert world.scene.check_fault() is None
+    assert all(any(r) for r in results.values()), results
+    rate = np.mean([r for rs in results.values() for r in rs])
+    assert 0.4 <= rate <= 0.9, results
