@@ -7,6 +7,7 @@ with D-H forward kinematics from the joint trace the fake controller recorded.
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -158,3 +159,20 @@ def test_out_of_workspace_grasp_sends_nothing():
                 primitives.grasp(arm, gripper, 0.3, 0.0, 0.02, 0.0, WS, CFG)
             time.sleep(0.05)
             assert len(fake.scripts) == n
+
+
+def test_dry_run_grasp_logs_every_program_and_sends_nothing(caplog):
+    with FakeURController() as fake:
+        cfg = RealConfig(host="127.0.0.1", rtde_port=fake.rtde_port,
+                         script_port=fake.script_port, dry_run=True)
+        arm = UR5Arm(cfg)
+        gripper = RG2Gripper(cfg, connection=arm.connection)
+        with arm, gripper, caplog.at_level(logging.INFO, logger="pushgrasp.hal.real.urscript"):
+            gripper.close()
+            primitives.grasp(arm, gripper, -0.5, 0.0, 0.03, 0.0, WS, CFG)
+        time.sleep(0.05)
+        assert fake.scripts == [] and arm.connection.script.bytes_sent == 0
+        logged = arm.connection.script.sent
+        motions = [s for s in logged if "servoj(" in s]
+        assert len(motions) == 4  # approach, descend, lift, home
+        assert caplog.text.count("dry run, URScript not sent") == len(logged)

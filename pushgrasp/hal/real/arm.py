@@ -18,6 +18,11 @@ every joint within ``joint_tolerance`` of the last sample and every speed under
 otherwise ``stopj`` is sent and :class:`HardwareTimeout` raised after ``duration +
 start_timeout + settle_timeout``. ``tcp_pose`` is computed from the measured joints with the
 package's D-H model, so it is the flange ``tool0`` whatever TCP is set on the pendant.
+
+``dry_run``: RTDE still connects (state is read, checks run), but programs are logged instead
+of sent and nothing is waited for; the start-gap check is skipped since the arm stays put.
+Program size: one ``servoj`` line per 8 ms, so a 5 s motion is ~600 lines (~55 kB), which a
+controller compiles in well under a second.
 """
 
 from __future__ import annotations
@@ -142,6 +147,8 @@ class UR5Arm(Arm):
         conn.guard.check_state(state)
         q_now = np.asarray(state["actual_q"], dtype=np.float64)
         gap = np.abs(q_now - q[0])
+        if self.cfg.dry_run:  # the arm does not move in a dry run: later segments start elsewhere
+            gap = np.zeros(6)
         if gap.max() > self.cfg.safety.start_tolerance:
             j = int(np.argmax(gap))
             raise HardwareError(
