@@ -16,6 +16,7 @@ makes further use raise ``NotConnected`` as on the real cell.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -116,6 +117,8 @@ class SimArm(_SimDevice, Arm):
     def __init__(self, world: SimWorld) -> None:
         super().__init__(world)
         self.last_tracking: TrackingReport | None = None
+        # the reports of the last executed motions, newest last (a primitive runs several)
+        self.tracking_history: deque[TrackingReport] = deque(maxlen=64)
 
     # -- state ----------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
@@ -199,8 +202,8 @@ class SimArm(_SimDevice, Arm):
                 break
             if settle_steps >= max_settle:
                 w.raise_on_fault()
-                self.last_tracking = TrackingReport(max_joint, max_tcp, final, duration,
-                                                    settle_steps * dt, n + settle_steps)
+                self._record(TrackingReport(max_joint, max_tcp, final, duration,
+                                            settle_steps * dt, n + settle_steps))
                 raise HardwareTimeout(
                     f"arm did not settle within {a.settle_timeout} s after the trajectory "
                     f"(joint error {final:.4f} rad, speed {np.abs(qd).max():.3f} rad/s); the arm "
@@ -209,8 +212,12 @@ class SimArm(_SimDevice, Arm):
             w.step_once()
             settle_steps += 1
         w.raise_on_fault()
-        self.last_tracking = TrackingReport(max_joint, max_tcp, final, duration,
-                                            settle_steps * dt, n + settle_steps)
+        self._record(TrackingReport(max_joint, max_tcp, final, duration, settle_steps * dt,
+                                    n + settle_steps))
+
+    def _record(self, report: TrackingReport) -> None:
+        self.last_tracking = report
+        self.tracking_history.append(report)
 
     def stop(self) -> None:
         """Hold the current position (a simulated motion never outlives ``execute``)."""
