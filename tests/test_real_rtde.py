@@ -332,8 +332,9 @@ def test_dropped_connection_raises_then_reconnect_works(fake):
     with pytest.raises(rtde.ConnectionLost, match="closed the connection"):
         for _ in range(100):
             c.wait_for_state(c.packets_received, timeout=0.5)
-    c.disconnect()
-    c.connect()
+    assert not c.is_connected
+    c.connect()  # reconnects (the broken socket is closed first)
+    assert c.is_connected
     c.setup_outputs(["timestamp"], 500)
     c.start()
     assert c.wait_for_state(0).seq >= 1

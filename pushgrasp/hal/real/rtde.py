@@ -498,9 +498,13 @@ class RTDEClient:
         return self._sock is not None and self._error is None
 
     def connect(self) -> None:
-        """Open the TCP connection, start the receiver and negotiate protocol version 2."""
+        """Open the TCP connection, start the receiver and negotiate protocol version 2.
+
+        A no-op on a healthy connection; a broken one is closed and opened again."""
         if self._sock is not None:
-            return
+            if self._error is None:
+                return
+            self.disconnect()
         try:
             sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
         except TimeoutError:
