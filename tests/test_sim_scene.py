@@ -58,8 +58,9 @@ def test_dropped_objects_settle_on_the_table(n):
     world = SimWorld(SimConfig(), seed=11)
     world.scene.reset(n)
     _assert_resting_on_table(world, n)
-    # objects were dropped over the workspace: most stay there
-    assert world.scene.count_in_workspace() >= n - 3
+    # objects that bounced off the workspace were dropped again (VPG): all are over it
+    assert world.scene.count_in_workspace() == n
+    assert world.scene.objects_out() == []
 
 
 def test_dropped_objects_settle_without_sleeping_too():

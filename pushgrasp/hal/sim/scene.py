@@ -177,6 +177,23 @@ class Scene:
         self.last_fault = None
         if settle:
             self.settled = self.settle()
+            if drop:
+                self._redrop_outside(rng)
+
+    def _redrop_outside(self, rng: np.random.Generator, rounds: int = 3) -> None:
+        """As VPG does, drop again the objects that bounced out of the workspace (up to
+        ``rounds`` times); any still outside are taken out of the scene, so a fresh scene has
+        all its objects over the workspace."""
+        for _ in range(rounds):
+            out = set(self.objects_out())
+            if not out:
+                return
+            idx = [i for i, o in enumerate(self.objects) if o.name in out]
+            self._stack_drop_heights(rng, idx)
+            mujoco.mj_forward(self._world.model, self._world.data)
+            self.settled = self.settle()
+        for name in self.objects_out():
+            self.remove(name)
 
     def _object_aabbs(self) -> np.ndarray:
         """(n, 2, 3) world-frame axis-aligned boxes (min, max) of the objects."""
@@ -195,11 +212,14 @@ class Scene:
             out[i] = lo, hi
         return out
 
-    def _stack_drop_heights(self, rng: np.random.Generator) -> None:
+    def _stack_drop_heights(self, rng: np.random.Generator,
+                            which: list[int] | None = None) -> None:
         """Give each object (in order) a drop pose whose box clears everything placed before
         by ``drop_clearance``: of ``drop_candidates`` positions (the spec's own x, y first, the
         rest uniform over the drop area, drawn from ``rng``) the one that starts lowest wins.
-        Low piles land gently: fewer objects bounce out of the workspace, they settle sooner."""
+        Low piles land gently: fewer objects bounce out of the workspace, they settle sooner.
+        ``which``: indices of the objects to (re)drop, the others stay as they are (default:
+        all, in order)."""
         w = self._world
         m, d = w.model, w.data
         mujoco.mj_kinematics(m, d)
@@ -207,8 +227,11 @@ class Scene:
         s = w.cfg.scene
         ws = w.workspace
         z_table = ws.z_table
-        placed: list[int] = []
-        for i, o in enumerate(self.objects):
+        if which is None:
+            which = list(range(len(self.objects)))
+        placed = [i for i, o in enumerate(self.objects) if i not in which and not o.removed]
+        for i in which:
+            o = self.objects[i]
             lo0, hi0 = boxes[i]
             centre = 0.5 * (lo0[:2] + hi0[:2])
             half = 0.5 * (hi0[:2] - lo0[:2])
@@ -234,6 +257,7 @@ class Scene:
             shift = np.array([c[0] - centre[0], c[1] - centre[1],
                               floor + s.drop_clearance - lo0[2]])
             d.qpos[o.qpos_adr:o.qpos_adr + 3] += shift
+            d.qvel[o.dof_adr:o.dof_adr + 6] = 0.0
             boxes[i] += shift
             placed.append(i)
 
