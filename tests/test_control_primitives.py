@@ -346,3 +346,16 @@ def test_push_stroke_blocked_reports_the_distance_done():
     assert res.end[0] == pytest.approx(-0.5 + res.length) and res.end[1] == pytest.approx(0.0)
     assert log == ["close", "execute", "execute", "blocked", "execute", "execute"]
     assert tcp_positions(arm, OFFSET, 2)[-1, 2] == pytest.approx(0.02 + CFG.push_retreat_height)
+
+
+def test_free_space_moves_never_dip_below_their_end_points():
+    # joint-space travel (home -> above the target, back home) keeps the fingertips above the
+    # lower of its two end points, so it cannot sweep through the clutter below
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        x, y = rng.uniform(WS.x_min, WS.x_max), rng.uniform(WS.y_min, WS.y_max)
+        arm, gripper, _ = _devices(closed_width=0.03)
+        primitives.grasp(arm, gripper, x, y, 0.05, rng.uniform(-math.pi, math.pi), WS, CFG)
+        for seg in (0, 3):
+            z = tcp_positions(arm, OFFSET, seg)[:, 2]
+            assert z.min() >= min(z[0], z[-1]) - 0.005
