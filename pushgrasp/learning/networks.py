@@ -65,11 +65,14 @@ class PerImageBatchNorm2d(nn.BatchNorm2d):
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        xs = x.float() if x.dtype in (torch.bfloat16, torch.float16) else x
-        var, mean = torch.var_mean(xs, dim=(2, 3), keepdim=True, correction=0)
+        if x.dtype in (torch.bfloat16, torch.float16):  # normalise in fp32: x - mean cancels
+            return self._normalise(x.float()).to(x.dtype)
+        return self._normalise(x)
+
+    def _normalise(self, x: torch.Tensor) -> torch.Tensor:
+        var, mean = torch.var_mean(x, dim=(2, 3), keepdim=True, correction=0)
         scale = torch.rsqrt(var + self.eps) * self.weight.view(1, -1, 1, 1)
-        shift = self.bias.view(1, -1, 1, 1) - mean * scale
-        return (x * scale.to(x.dtype) + shift.to(x.dtype))
+        return x * scale + (self.bias.view(1, -1, 1, 1) - mean * scale)
 
 
 def _use_per_image_bn(module: nn.Module) -> nn.Module:

@@ -1,0 +1,206 @@
+"""Agent: eq. 40 selection, rewards, eq. 34 labels and eq. 41 loss against hand-computed values,
+target-network freezing, gradient only at the executed pixel, a real learning signal, bf16."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from pushgrasp.learning.agent import Agent, huber, reward
+from pushgrasp.learning.config import AblationConfig, AgentConfig, ModelConfig
+from pushgrasp.learning.synthetic import SyntheticWorkcell
+
+SIZE = 64
+
+
+def tiny(**kw) -> ModelConfig:
+    cfg = ModelConfig(name="tiny", trunk="light", trunk_scale=0.5, trunk_stride=4,
+                      light_channels=[8, 8, 8], head_channels=8, device="cpu", precision="fp32")
+    for k, v in kw.items():
+        setattr(cfg, k, v)
+    return cfg
+
+
+def make_agent(agent: AgentConfig | None = None, ablation: AblationConfig | None = None,
+               **model) -> Agent:
+    return Agent(tiny(**model), agent or AgentConfig(), ablation, heightmap_size=SIZE, seed=0)
+
+
+def constant(net, push: float, grasp: float) -> None:
+    """Make every Q value of ``net`` equal ``push`` / ``grasp`` (last conv: weight 0, bias b)."""
+    with torch.no_grad():
+        for sub, b in ((net.push, push), (net.grasp, grasp)):
+            sub.head[-1].weight.zero_()
+            sub.head[-1].bias.fill_(b)
+
+
+def scene(seed: int = 0):
+    return SyntheticWorkcell(size=SIZE, n_objects=3, seed=seed, block_half=4).observe()
+
+
+def test_rewards_follow_eqs_42_to_45_and_the_ablation():
+    cfg, full, nopush = AgentConfig(), AblationConfig(), AblationConfig(no_push_reward=True)
+    assert reward("grasp", True, True, True, cfg, full) == 1.0
+    assert reward("grasp", True, False, True, cfg, full) == 0.0
+    assert reward("push", True, False, True, cfg, full) == 0.5
+    assert reward("push", True, False, False, cfg, full) == 0.0
+    assert reward("push", True, False, True, cfg, nopush) == 0.0
+    assert reward("grasp", True, True, True, cfg, nopush) == 1.0
+    assert reward("push", False, False, True, cfg, full) == 0.0  # not executed
+
+
+def test_epsilon_decays_exponentially_from_half_to_a_tenth():
+    a = make_agent()
+    assert a.epsilon(0) == 0.5
+    assert a.epsilon(1) == pytest.approx(0.5 * 0.99946)
+    assert a.epsilon(3000) == pytest.approx(0.1, abs=2e-3)
+    assert a.epsilon(10**6) == 0.1
+    vpg = make_agent(AgentConfig(epsilon_decay=0.9998))
+    assert vpg.epsilon(1000) == pytest.approx(max(0.5 * 0.9998 ** 1000, 0.1))
+
+
+def test_selection_is_the_argmax_over_both_maps_eq_40():
+    a = make_agent()
+    push, grasp = torch.zeros(36, SIZE, SIZE), torch.zeros(36, SIZE, SIZE)
+    push[3, 10, 20], grasp[30, 5, 6] = 0.7, 0.9
+    act = a.greedy({"push": push, "grasp": grasp})
+    assert (act.primitive, act.rotation, act.row, act.col) == ("grasp", 30, 5, 6)
+    assert act.q_value == pytest.approx(0.9)
+    push[7, 1, 2] = 1.5
+    assert a.greedy({"push": push, "grasp": grasp}).primitive == "push"
+    # grasp-only: the push map is neither computed nor consulted
+    go = make_agent(ablation=AblationConfig(grasp_only=True))
+    constant(go.online, push=5.0, grasp=0.25)
+    hm = scene()
+    sel = go.select(hm.color, hm.height, 0, np.random.default_rng(0), explore=False)
+    assert set(sel.maps) == {"grasp"} and sel.action.primitive == "grasp"
+    assert sel.action.q_value == pytest.approx(0.25)
+
+
+def test_exploration_picks_random_primitives_at_epsilon_one():
+    hm = scene()
+    rng = np.random.default_rng(0)
+    a = make_agent(AgentConfig(epsilon_start=1.0, epsilon_end=1.0))
+    picks = [a.select(hm.color, hm.height, 0, rng) for _ in range(20)]
+    assert all(p.explored for p in picks)
+    assert {p.action.primitive for p in picks} == {"push", "grasp"}
+    u = make_agent(AgentConfig(epsilon_start=1.0, epsilon_end=1.0, exploration="uniform"))
+    pixels = {(p.action.row, p.action.col) for p in
+              (u.select(hm.color, hm.height, 0, rng) for _ in range(10))}
+    assert len(pixels) > 5
+
+
+def test_labels_and_losses_equal_hand_computed_values():
+    a = make_agent()
+    constant(a.target, push=0.2, grasp=0.8)
+    constant(a.online, push=0.3, grasp=0.3)
+    hm = scene()
+    # eq. 34: y = r + gamma * max over both target maps = 0.5 + 0.5 * 0.8
+    nv = a.next_values(hm.color, hm.height)
+    assert nv[0] == pytest.approx(0.8, abs=1e-6)
+    assert a.labels([0.5, 0.5, 1.0], [0.8, 0.8, 0.8], [False, True, False]) == pytest.approx(
+        [0.9, 0.5, 1.4])
+    constant(a.target, push=2.0, grasp=0.8)  # the future term takes the larger primitive
+    assert a.next_values(hm.color, hm.height)[0] == pytest.approx(2.0, abs=1e-6)
+    go = make_agent(ablation=AblationConfig(grasp_only=True))
+    constant(go.target, push=2.0, grasp=0.8)
+    assert go.next_values(hm.color, hm.height)[0] == pytest.approx(0.8, abs=1e-6)
+    # eq. 41 on the online Q = 0.3: grasp y = 0.9 -> 0.5 * 0.6^2 = 0.18, twice (theta and
+    # theta + 180 deg); push y = 3.0 -> |e| - 0.5 = 2.2. Weights (1, 0.5): mean(0.36, 1.1).
+    colors, heights = np.stack([hm.color, hm.color]), np.stack([hm.height, hm.height])
+    res = a.learn(colors, heights, [1, 0], [4, 30], [10, 20], [11, 40], [0.9, 3.0], [1.0, 0.5])
+    assert res.loss == pytest.approx((0.36 + 0.5 * 2.2) / 2, rel=1e-5)
+    assert res.td_errors == pytest.approx([0.6, 2.7], rel=1e-5)
+    assert res.q_values == pytest.approx([0.3, 0.3], rel=1e-5)
+    single = make_agent(AgentConfig(grasp_symmetric_loss=False))
+    constant(single.online, push=0.3, grasp=0.3)
+    res = single.learn(hm.color, hm.height, [1], [4], [10], [11], [0.9])
+    assert res.loss == pytest.approx(0.18, rel=1e-5)
+    e = torch.tensor([-3.0, -1.0, -0.5, 0.0, 0.99, 2.0])
+    assert huber(e).tolist() == pytest.approx([2.5, 0.5, 0.125, 0.0, 0.5 * 0.99 ** 2, 1.5])
+
+
+def test_target_network_is_frozen_between_syncs():
+    a = make_agent(AgentConfig(target_sync_every=3, learning_rate=0.01))
+    hm = scene()
+    frozen = {k: v.clone() for k, v in a.target.state_dict().items()}
+
+    def same(sd1, sd2) -> bool:
+        return all(torch.equal(sd1[k], sd2[k]) for k in sd1)
+
+    for step in range(1, 4):
+        a.learn(hm.color, hm.height, [step % 2], [step], [30], [30], [1.0])
+        if step < 3:
+            assert same(a.target.state_dict(), frozen), f"target moved at update {step}"
+            assert not same(a.online.state_dict(), frozen)
+            assert a.target_version == 0
+    assert a.target_version == 1 and same(a.target.state_dict(), a.online.state_dict())
+    assert all(not p.requires_grad for p in a.target.parameters())
+
+
+def test_only_the_executed_pixel_and_rotation_receive_gradient():
+    a = make_agent()
+    hm = scene()
+    x = a.inputs(hm.color, hm.height)
+    r, row, col, y = 5, 20, 33, 0.7
+    maps = a.online.grasp(x)  # all 36 rotations, full resolution
+    maps.retain_grad()
+    loss = huber(maps[r, row, col] - y) + huber(maps[(r + 18) % 36, row, col] - y)
+    loss.backward()
+    nz = maps.grad.nonzero().tolist()
+    assert sorted(nz) == sorted([[r, row, col], [r + 18, row, col]])
+    ref = {n: p.grad.clone() for n, p in a.online.grasp.named_parameters()}
+    # the training path (trunks at the executed rotations only) gives the same gradient
+    a.online.zero_grad()
+    per, _ = a.loss_terms(hm.color, hm.height, [1], [r], [row], [col], [y])
+    per.sum().backward()
+    for n, p in a.online.grasp.named_parameters():
+        torch.testing.assert_close(p.grad, ref[n], rtol=1e-4, atol=1e-6)
+    assert all(p.grad is None or not p.grad.any() for p in a.online.push.parameters())
+
+
+def fixed_transitions():
+    """Grasps on block centres (reward 1) and on empty table (reward 0), episode ends (y = r)."""
+    out = []
+    for seed in range(3):
+        cell = SyntheticWorkcell(size=SIZE, n_objects=2, seed=seed, block_half=4)
+        hm = cell.observe()
+        b = cell.blocks[0]
+        empty = np.argwhere(hm.height == 0)[seed * 97]
+        out.append((hm, int(b.row), int(b.col), 1.0))
+        out.append((hm, int(empty[0]), int(empty[1]), 0.0))
+    return out
+
+
+def test_updates_drive_q_at_rewarded_pixels_towards_the_labels():
+    a = make_agent(AgentConfig(learning_rate=0.02, weight_decay=0.0))
+    data = fixed_transitions()
+    colors = np.stack([d[0].color for d in data])
+    heights = np.stack([d[0].height for d in data])
+    prim, rot = [1] * len(data), [(7 * i) % 36 for i in range(len(data))]
+    rows, cols = [d[1] for d in data], [d[2] for d in data]
+    labels = np.array([d[3] for d in data])
+    before = a.learn(colors, heights, prim, rot, rows, cols, labels).td_errors
+    for _ in range(250):
+        after = a.learn(colors, heights, prim, rot, rows, cols, labels)
+    assert before.mean() > 0.3  # the untrained net is far from the labels
+    assert after.td_errors.max() < 0.15 and after.td_errors.mean() < 0.25 * before.mean()
+    q = after.q_values
+    assert q[labels == 1].min() > q[labels == 0].max()  # rewarded pixels now rank first
+
+    # bf16 autocast agrees with fp32 on these fixed inputs: maps within bf16 rounding of each
+    # other, and the bf16 choice is, under fp32, as good as the fp32 choice up to that rounding
+    bf = Agent(tiny(precision="bf16"), AgentConfig(), heightmap_size=SIZE)
+    bf.load_state_dict(a.state_dict())
+    assert bf.amp_dtype == torch.bfloat16 and a.amp_dtype is None
+    for hm in (data[0][0], data[2][0]):
+        m32 = a.q_maps(hm.color, hm.height)
+        m16 = bf.q_maps(hm.color, hm.height)
+        err = max(float((m32[p] - m16[p]).abs().max()) for p in m32)
+        mean_err = max(float((m32[p] - m16[p]).abs().mean()) for p in m32)
+        spread = max(float(m.max() - m.min()) for m in m32.values())
+        assert 0 < mean_err < 0.01 * spread and err < 0.15 * spread  # bf16: 8-bit mantissa
+        c32, c16 = a.greedy(m32), bf.greedy(m16)
+        assert c16.primitive == c32.primitive
+        assert float(m32[c16.primitive][c16.rotation, c16.row, c16.col]) >= c32.q_value - 2 * err
