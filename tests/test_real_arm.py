@@ -124,6 +124,19 @@ def test_movel_moves_the_flange_in_a_straight_line(arm, fake):
     assert "set_tcp(p[0, 0, 0, 0, 0, 0])" in arm.connection.script.sent[-1]
 
 
+def test_speed_fraction_sets_the_slider_and_stretches_the_motion(fake):
+    with UR5Arm(config_for(fake, speed_fraction=0.5)) as arm:
+        time.sleep(0.05)
+        assert arm.connection.state()["speed_scaling"] == pytest.approx(0.5)
+        q0 = arm.joint_positions()
+        t0 = fake.timestamp
+        arm.execute(move(q0, DQ, 0.4))
+        np.testing.assert_allclose(arm.joint_positions(), q0 + DQ, atol=1e-6)
+        moving = [t for t, q in fake.trace_since(t0)
+                  if np.abs(q - q0).max() > 1e-9 and np.abs(q - q0 - DQ).max() > 1e-9]
+        assert moving[-1] - moving[0] == pytest.approx(0.8, abs=0.03)
+
+
 def test_trajectory_must_start_at_the_arm(arm, fake):
     q0 = arm.joint_positions()
     n = len(fake.scripts)

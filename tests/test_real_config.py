@@ -43,6 +43,7 @@ def test_yaml_merges_into_the_schema_and_builds_a_cell():
     ({"servo_gain": 50.0}, "robot.servo_gain"),
     ({"servo_lookahead": 0.5}, "robot.servo_lookahead"),
     ({"rtde_frequency": 0.0}, "robot.rtde_frequency"),
+    ({"speed_fraction": 1.5}, "robot.speed_fraction"),
     ({"safety": SafetyConfig(safe_box=SafeBoxConfig(x_min=1.0, x_max=0.0))},
      "robot.safety.safe_box"),
     ({"safety": SafetyConfig(max_joint_velocity=-1.0)}, "robot.safety.max_joint_velocity"),

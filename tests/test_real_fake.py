@@ -42,10 +42,12 @@ class Client:
         self.rtde.start()
         self.script = us.ScriptChannel("127.0.0.1", fake.script_port)
         self.script.connect()
+        self.token = 0
 
     def run(self, lines, timeout: float = 5.0) -> rtde.State:
         """Send a program ending with a token and wait for the token."""
-        token = int(time.monotonic() * 1000) % 100000 + 1
+        self.token += 1
+        token = self.token
         self.script.send(us.program(list(lines) + [f"write_output_integer_register(23, {token})"]))
         deadline = time.monotonic() + timeout
         s = self.rtde.wait_for_state(0)
@@ -151,7 +153,8 @@ def test_rg2_tool_output_and_rg_grip(client):
         assert time.monotonic() < deadline
         time.sleep(0.01)
     assert fake.rg2.width == pytest.approx(0.0)
-    assert client.rtde.latest()["tool_analog_input0"] == pytest.approx(fake.rg2.volts_closed)
+    s = client.rtde.wait_for_state(client.rtde.wait_for_state(0).seq)  # a state after the stop
+    assert s["tool_analog_input0"] == pytest.approx(fake.rg2.volts_closed)
     fake.rg2.object_width = 0.04
     s = client.run([us.rg_grip(0.08, 20), us.write_output_float_register(5, "rg_get_width()")])
     assert s["output_double_register_5"] == pytest.approx(80.0, abs=0.1)  # blocking: done

@@ -23,6 +23,7 @@ settle_timeout: 2.0       # s past the nominal duration before a motion times ou
 stop_deceleration: 3.0    # rad/s^2, stopj
 done_register: 23         # output int register: each program writes -token first, +token last
 dry_run: false            # true: log the URScript instead of sending it
+speed_fraction: 1.0       # (0, 1]: < 1 sets the speed slider over RTDE inputs at connect
 workspace:                # the tabletop box in the robot base frame (m)
   x_min: -0.724
   x_max: -0.276

@@ -174,7 +174,7 @@ class UR5Arm(Arm):
 
         c = self.cfg
         conn.wait_until(done, what, token, sent_at.seq,
-                        nominal + c.start_timeout + c.settle_timeout)
+                        nominal / c.speed_fraction + c.start_timeout + c.settle_timeout)
 
     def movej(self, q: np.ndarray, v: float = 1.05, a: float = 1.4) -> None:
         """Joint move with the controller's own trapezoidal profile (checked like ``execute``:
@@ -234,7 +234,7 @@ class UR5Arm(Arm):
 
         c = self.cfg
         conn.wait_until(done, "movel", token, sent_at.seq,
-                        nominal + c.start_timeout + c.settle_timeout)
+                        nominal / c.speed_fraction + c.start_timeout + c.settle_timeout)
 
     def stop(self) -> None:
         """``stopj`` now (not sent while a protective stop is latched: the arm is stopped)."""

@@ -17,6 +17,9 @@ issue was silent:
   input, which UR's old IO numbering, and VPG, call "analog input 2") and mapped linearly from
   volts to metres; in ``urcap`` mode each script writes ``rg_get_width()`` (mm) to an output
   float register that is read back over RTDE.
+- ``speed_fraction`` < 1 claims the RTDE speed-slider inputs at connect (a slow first run on a
+  real cell without touching the planner); at 1.0 no input field is claimed, so another RTDE
+  client (e.g. a ROS driver) may hold them.
 - Every program starts by writing ``-token`` and ends by writing ``+token`` to the output
   integer register ``done_register``: the RTDE stream then says unambiguously that this program
   started and that it ran to its end.
@@ -128,6 +131,9 @@ class RealConfig:
     #: completion are seen in the RTDE stream (a program that stops between was aborted).
     done_register: int = 23
     dry_run: bool = False  # log the URScript instead of sending it
+    #: Speed slider (0, 1] set over an RTDE input recipe at connect; 1.0 leaves the slider
+    #: alone (no input fields claimed). Motion timeouts stretch by 1 / speed_fraction.
+    speed_fraction: float = 1.0
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     gripper: GripperConfig = field(default_factory=GripperConfig)
@@ -174,6 +180,7 @@ def validate(cfg: RealConfig) -> None:
     for name in ("rtde_frequency", "servo_rate", "reply_timeout", "state_timeout",
                  "connect_timeout", "joint_tolerance", "still_velocity", "stop_deceleration"):
         need(getattr(cfg, name) > 0, f"{name} must be > 0, got {getattr(cfg, name)}")
+    need(0 < cfg.speed_fraction <= 1, f"speed_fraction={cfg.speed_fraction} must be in (0, 1]")
     need(0.03 <= cfg.servo_lookahead <= 0.2,
          f"servo_lookahead={cfg.servo_lookahead} s outside URScript's [0.03, 0.2]")
     need(100 <= cfg.servo_gain <= 2000, f"servo_gain={cfg.servo_gain} outside [100, 2000]")

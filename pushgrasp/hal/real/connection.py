@@ -92,6 +92,10 @@ class URConnection:
             self.rtde.setup_outputs(self.outputs, self.cfg.rtde_frequency)
             self.rtde.start()
             self.rtde.wait_for_state(0, timeout=self.cfg.state_timeout)
+            if self.cfg.speed_fraction < 1.0:
+                slider = self.rtde.setup_inputs(["speed_slider_mask", "speed_slider_fraction"])
+                self.rtde.send(slider, {"speed_slider_mask": 1,
+                                        "speed_slider_fraction": self.cfg.speed_fraction})
             self.script.connect()
         except BaseException:
             self._close()

@@ -15,8 +15,9 @@ What it does:
   divided down to each recipe's frequency; the controller ``timestamp`` advances by exactly
   ``1/rate`` per tick, so a receiver can count lost packages.
 * **URScript** (secondary-interface port): ``def name(): ... end`` programs, or single lines,
-  each replacing the running program as on a real controller. One statement per line; the
-  statements understood are ``movej`` (joint or pose target, trapezoidal profile, ``t``
+  each replacing the running program as on a real controller. The RTDE speed slider
+  (``speed_slider_mask``/``speed_slider_fraction``) scales program time. One statement per
+  line; the statements understood are ``movej`` (joint or pose target, trapezoidal profile, ``t``
   honoured), ``movel`` (straight line in the base frame, solved with the package's IK each
   tick), ``servoj`` (tracks the target over ``t`` seconds), ``stopj``/``stopl``, ``sleep``,
   ``sync``, ``set_tool_digital_out``, ``set_digital_out``, ``set_standard_digital_out``,
@@ -275,6 +276,7 @@ class FakeURController:
         self.events: list[tuple[float, str, object]] = []
         self.trace: deque[tuple[float, np.ndarray]] = deque(maxlen=trace_length)
         self._program: _Program | None = None
+        self._phase = 0.0
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
@@ -485,7 +487,10 @@ class FakeURController:
             self.timestamp = self.ticks * self.dt
             q_prev = self.q.copy()
             prog = self._program
-            if prog is not None and not self._stall_motion:
+            # the speed slider scales program time: a program step every 1/speed_scaling ticks
+            self._phase = min(self._phase + self.speed_scaling, 1.0) if prog is not None else 0.0
+            if prog is not None and not self._stall_motion and self._phase >= 1.0 - 1e-9:
+                self._phase -= 1.0
                 try:
                     next(prog.runner)
                 except StopIteration:
@@ -653,7 +658,7 @@ class FakeURController:
                 if mask >> n & 1:
                     self._set_digital(n, bool(level >> n & 1))
         if int(values.get("speed_slider_mask", 0)) & 1:
-            self.speed_scaling = float(values.get("speed_slider_fraction", 1.0))
+            self.speed_scaling = float(np.clip(values.get("speed_slider_fraction", 1.0), 0, 1))
 
     # -- URScript server ------------------------------------------------------------------------
 
