@@ -20,6 +20,7 @@ import numpy as np
 
 from pushgrasp.benchmark import Measurement, at_least, at_most, seconds_per_call
 from pushgrasp.hal.sim import SimConfig, SimWorld
+from pushgrasp.hal.sim.devices import _make_renderer
 
 SUITE = "sim"
 
@@ -148,10 +149,9 @@ def run(quick: bool = False) -> list[Measurement]:
     frame_s = seconds_per_call(world.camera.read, repeat=5 * repeat, warmup=2)
     rows.append(at_most(SUITE, "RGB-D frame 640x480 (26 objects)", 1000 * frame_s, "ms", 40.0))
 
-    import mujoco
 
     t0 = time.perf_counter()
-    renderer = mujoco.Renderer(world.model, 480, 640)
+    renderer = _make_renderer(world.model, 480, 640)
     renderer_s = time.perf_counter() - t0
     renderer.close()
     rows.append(Measurement(SUITE, "offscreen renderer rebuild (after a model rebuild)",

@@ -16,6 +16,7 @@ makes further use raise ``NotConnected`` as on the real cell.
 
 from __future__ import annotations
 
+import os
 from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -299,6 +300,28 @@ class SimGripper(_SimDevice, Gripper):
         return bool(np.all(np.abs(w.data.actuator_force[w.finger_act]) >= 0.9 * force))
 
 
+def _headless() -> bool:
+    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """An offscreen renderer, headless even if MuJoCo was imported before ``MUJOCO_GL=egl`` was
+    set: it then picked GLFW, which needs a display, so without one the EGL context is swapped
+    in first (after a failed GLFW attempt MuJoCo's GL state cannot be recovered)."""
+    from mujoco.rendering.classic import gl_context
+
+    current = getattr(gl_context, "GLContext", None)
+    if _headless() and current is not None and "glfw" in getattr(current, "__module__", ""):
+        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+        try:
+            from mujoco import egl
+        except Exception as exc:
+            raise HardwareError("no display and no EGL for offscreen rendering; set MUJOCO_GL="
+                                f"egl (or osmesa) before importing mujoco ({exc})") from exc
+        gl_context.GLContext = egl.GLContext
+    return mujoco.Renderer(model, height, width)
+
+
 class SimCamera(_SimDevice, Camera):
     """The D435: MuJoCo's offscreen renderer for colour and planar depth at 640 x 480."""
 
@@ -335,8 +358,8 @@ class SimCamera(_SimDevice, Camera):
         if self._renderer is None or self._renderer_model is not w.model:
             if self._renderer is not None:
                 self._renderer.close()
-            self._renderer = mujoco.Renderer(w.model, self._intrinsics.height,
-                                             self._intrinsics.width)
+            self._renderer = _make_renderer(w.model, self._intrinsics.height,
+                                            self._intrinsics.width)
             self._renderer_model = w.model
         return self._renderer
 
