@@ -152,3 +152,21 @@ def test_arm_at_home_leaves_the_workspace_unoccluded(world):
     assert robot_pixels_over_workspace() > 500
     renderer.close()
     world.reset_robot()
+
+
+@pytest.mark.parametrize("first_import", ["pushgrasp.hal.sim", "mujoco"])
+def test_renders_headless_in_a_fresh_process_without_mujoco_gl(first_import):
+    """No display, no MUJOCO_GL: frames still render (EGL), whoever imported MuJoCo first."""
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY", "PYOPENGL_PLATFORM")}
+    code = (f"import {first_import}\n"
+            "from pushgrasp.hal.sim import SimWorld\n"
+            "f = SimWorld().camera.read()\n"
+            "assert f.color.std() > 1.0 and f.depth.max() > 0.5\n"
+            "print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
