@@ -25,10 +25,11 @@ What it does:
   ``rg_grip(width_mm, force_N, ...)`` with ``rg_get_width()`` as an expression. Anything else is
   a script error: the program does not run and the error is logged, kept in ``errors`` and sent
   as an RTDE text message.
-* **RG2**: width moves at ``rg2_speed`` toward the commanded width (tool digital output 0:
-  high closes, low opens; or ``rg_grip``); closing stops at ``object_width`` if one is set (an
-  object between the fingers). The width is reported as a voltage on ``tool_analog_input0``,
-  mapped with the same defaults as :class:`~pushgrasp.hal.real.config.GripperConfig`.
+* **RG2** (:class:`FakeRG2`): width moves at ``speed`` toward the commanded width (tool
+  digital output 0: high closes, low opens; or ``rg_grip``); closing stops at
+  ``object_width`` if one is set (an object between the fingers). The width is reported as a
+  voltage on ``tool_analog_input0``, mapped with the same defaults as
+  :class:`~pushgrasp.hal.real.config.GripperConfig`.
 * **Faults**: :meth:`drop_connections`, :meth:`protective_stop`, :meth:`emergency_stop`
   (cleared with :meth:`clear_stop`), :meth:`inject_garbage`, :meth:`stall` (silent stream and
   no replies, or an arm that stops moving), and :meth:`fault_during_motion` to fire one of them

@@ -12,10 +12,12 @@ Two ways to drive it (``robot.gripper.mode``):
   the width (mm) comes back over RTDE in ``output_double_register_<n>``. The width is refreshed
   by each command (and once at connect).
 
-A command is finished when the width is within 2 mm of the goal, or has stayed still for
-``settle_time`` after moving (fingers stopped on an object) or after ``response_time`` without
-moving; otherwise :class:`HardwareTimeout` after ``timeout``. Grasp detection (eq. 42 reward):
-the width after closing is above ``closed_width``.
+A command is finished when its program has run to its end and, in ``tool_io`` mode, the width
+is within 1 mm of the goal or has stayed within ``settle_tolerance`` for ``settle_time`` after
+moving (fingers stopped on an object) or 0.5 s after the program ended without moving (already
+there); in ``urcap`` mode the blocking ``rg_grip`` returning is the end. Otherwise
+:class:`HardwareTimeout` after ``timeout``. Grasp detection (eq. 42 reward): the width after
+closing is above ``closed_width``.
 
 Shares the arm's :class:`~pushgrasp.hal.real.connection.URConnection` (pass
 ``connection=arm.connection``) so both obey one safety latch.
