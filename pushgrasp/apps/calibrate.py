@@ -79,8 +79,19 @@ def build_calibration_world(cfg: DictConfig, calib: CalibrationConfig | None = N
         )
         return SimWorld(robot, seed=int(cfg.seed), spec_hook=checkerboard_hook(board))
     from pushgrasp.hal.real import RealCell
+    from pushgrasp.hal.real.camera import RealSenseCamera, load_camera_pose
 
-    return RealCell(robot)
+    cell = RealCell(robot)
+    # Measure in the camera's own frame: never depend on (or apply) an old pose file. Its pose,
+    # where one exists, only serves to aim the board when initial_position is not given.
+    try:
+        previous = load_camera_pose(robot.camera.pose_file)
+    except (FileNotFoundError, ValueError):
+        previous = None
+    cell.camera = RealSenseCamera(robot.camera, T_base_cam=np.eye(4) if previous is None
+                                  else previous)
+    cell.camera_pose_known = previous is not None
+    return cell
 
 
 def _warn(msg: str) -> None:
@@ -95,8 +106,6 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
     ``cfg``."""
     from pushgrasp.control.config import PrimitiveConfig
     from pushgrasp.control.motion import move_joints
-    from pushgrasp.kinematics.dh import fk
-    from pushgrasp.kinematics.ik import ik_nearest
 
     calib = calibration_config(cfg)
     world = world if world is not None else build_calibration_world(cfg, calib)
@@ -110,17 +119,15 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
             if guess.shape != (3,):
                 raise ValueError(f"initial_position needs 3 values (x, y, z in m), got "
                                  f"{list(cfg.initial_position)}")
+        elif getattr(world, "camera_pose_known", True):
+            guess = np.asarray(cam.pose, dtype=float)[:3, 3]
         else:
-            try:
-                guess = np.asarray(cam.pose, dtype=float)[:3, 3]
-            except Exception as exc:
-                raise ValueError(f"no camera pose to aim the board at ({exc}); give "
-                                 f"initial_position=[x,y,z], a rough camera position in metres"
-                                 ) from exc
+            raise ValueError("no camera pose to aim the board at (no earlier pose file): give "
+                             "initial_position=[x,y,z], a rough camera position in metres")
         log(f"[calibrate] {int(np.prod(calib.grid.counts))} grid poses, board facing "
             f"{np.round(guess, 3).tolist()}")
         run = calibrate(arm, cam, lambda q: move_joints(arm, q, motion), calib, guess,
-                        ik_nearest=ik_nearest, fk=fk, warn=_warn)
+                        warn=_warn)
         if motion.home_joints is not None:
             move_joints(arm, np.asarray(motion.home_joints), motion)
     log("[calibrate] residuals |p_base - T_base_cam(s p_cam)|:")
@@ -138,7 +145,7 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
 def main(cfg: DictConfig) -> None:
     try:
         run_calibration(cfg)
-    except CalibrationError as exc:
+    except (CalibrationError, ValueError) as exc:
         raise SystemExit(f"[calibrate] failed, nothing written: {exc}") from None
 
 

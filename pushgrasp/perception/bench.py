@@ -7,7 +7,7 @@ simulated calibration run <= 2 minutes (skipped with ``quick``).
 ``measure_fill_errors`` and ``measure_change_detection`` are the experiments that chose
 ``HeightmapConfig.fill`` and the ``ChangeConfig`` thresholds (their results are quoted in
 ``perception.change`` and ``perception.config``); run them with
-``python -m pushgrasp.perception.bench fill|change [n]``.
+``python -m pushgrasp.perception.bench fill|change [n] [noise_m] [seed]``.
 """
 
 from __future__ import annotations
@@ -146,7 +146,7 @@ def measure_change_detection(n_trials: int = 60, seed: int = 0, noise: float = 0
     several dead bands) and by the pixel count."""
     from pushgrasp.control.config import PrimitiveConfig
     from pushgrasp.control.primitives import push
-    from pushgrasp.hal.interfaces import OutOfWorkspace
+    from pushgrasp.hal.interfaces import HardwareError, OutOfWorkspace
 
     world = _sim_world(seed, noise)
     ws = world.workspace
@@ -187,6 +187,9 @@ def measure_change_detection(n_trials: int = 60, seed: int = 0, noise: float = 0
             try:
                 push(world.arm, world.gripper, x, y, z, theta, ws, pcfg)
             except OutOfWorkspace:
+                continue
+            except HardwareError:  # blocked (pushed into a stack): not a scripted outcome
+                world.reset_robot()
                 continue
             world.step(50)  # let a pushed block come to rest
         else:
@@ -290,11 +293,12 @@ if __name__ == "__main__":  # the measurements behind the defaults
     what = sys.argv[1] if len(sys.argv) > 1 else "change"
     n = int(sys.argv[2]) if len(sys.argv) > 2 else 60
     noise = float(sys.argv[3]) if len(sys.argv) > 3 else 0.001
+    seed = int(sys.argv[4]) if len(sys.argv) > 4 else 0
     os.environ.setdefault("MUJOCO_GL", "egl")
     if what == "fill":
-        print(json.dumps(measure_fill_errors(n, noise=noise), indent=2))
+        print(json.dumps(measure_fill_errors(n, seed=seed, noise=noise), indent=2))
     else:
-        result = measure_change_detection(n, noise=noise)
+        result = measure_change_detection(n, seed=seed, noise=noise)
         for r in result["trials"]:
             print({k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()})
         print(json.dumps(result["summary"], indent=2))

@@ -417,17 +417,22 @@ def calibrate(
     move_to: Callable[[np.ndarray], np.ndarray],
     cfg: CalibrationConfig,
     camera_position_guess: np.ndarray,
-    ik_nearest: Callable[[np.ndarray, np.ndarray], np.ndarray],
-    fk: Callable[[np.ndarray], np.ndarray],
+    ik_nearest: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    fk: Callable[[np.ndarray], np.ndarray] | None = None,
     warn: Callable[[str], None] = print,
 ) -> CalibrationRun:
     """Visit the grid, measure the board at each pose, solve the camera pose.
 
     ``move_to(q)`` drives ``arm`` to joints ``q``; ``ik_nearest(T_base_tool0, q_ref)`` and
-    ``fk(q)`` are the kinematics (``pushgrasp.kinematics``); ``camera.read()`` gives frames whose
-    depth is in metres as measured (the solved scale corrects it). Raises ``CalibrationError``
-    with fewer than ``cfg.solver.min_poses`` usable poses.
+    ``fk(q)`` default to ``pushgrasp.kinematics``; ``camera.read()`` gives frames whose depth is
+    in metres as measured, with no earlier calibration scale applied (the solved scale corrects
+    it). Raises ``CalibrationError`` with fewer than ``cfg.solver.min_poses`` usable poses.
     """
+    if ik_nearest is None or fk is None:
+        from pushgrasp.kinematics import dh, ik
+
+        ik_nearest = ik_nearest or ik.ik_nearest
+        fk = fk or dh.fk
     T_tt = target_transform(cfg.target)
     T_tt_inv = np.linalg.inv(T_tt)
     poses = plan_target_poses(cfg.grid, np.asarray(camera_position_guess, float), T_tt)
