@@ -156,6 +156,27 @@ def register() -> None:
         cs.store(group="schema/robot", name=name, node=schema)
 
 
+def user_errors() -> tuple[type[BaseException], ...]:
+    """Exceptions a user's input causes (bad value, missing file, corrupt checkpoint): the apps
+    print their message and exit with status 2 instead of a traceback."""
+    types: list[type[BaseException]] = [ValueError, FileNotFoundError, FileExistsError]
+    try:
+        from pushgrasp.learning.checkpoint import CheckpointError
+
+        types.append(CheckpointError)
+    except ImportError:  # torch missing: no checkpoint can be read anyway
+        pass
+    return tuple(types)
+
+
+def exit_on_user_error(app: str, fn, *args):
+    """Run ``fn(*args)``; a user error becomes ``SystemExit("<app>: <message>")``."""
+    try:
+        return fn(*args)
+    except user_errors() as exc:
+        raise SystemExit(f"{app}: {exc}") from exc
+
+
 def robot_backend(cfg: DictConfig) -> str:
     """``"sim"`` or ``"real"``: which robot schema the composed ``cfg.robot`` was merged into."""
     typ = OmegaConf.get_type(cfg, "robot")

@@ -19,7 +19,7 @@ import hydra
 from hydra import compose
 from omegaconf import DictConfig
 
-from pushgrasp.apps.config import CONFIG_PATH, register
+from pushgrasp.apps.config import CONFIG_PATH, exit_on_user_error, register
 
 register()
 
@@ -54,7 +54,7 @@ def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 
     out = str(cfg.output_dir) if cfg.output_dir else HydraConfig.get().runtime.output_dir
-    run_demo(cfg, out)
+    exit_on_user_error("make demo", run_demo, cfg, out)
 
 
 if __name__ == "__main__":

@@ -35,7 +35,13 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from pushgrasp.apps.build import build_workcell, build_world, load_scenario, scenario_name
-from pushgrasp.apps.config import CONFIG_PATH, register, robot_backend, to_objects
+from pushgrasp.apps.config import (
+    CONFIG_PATH,
+    exit_on_user_error,
+    register,
+    robot_backend,
+    to_objects,
+)
 from pushgrasp.apps.report import (
     qmap_image,
     video_frame,
@@ -253,7 +259,7 @@ def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 
     out_dir = str(cfg.output_dir) if cfg.output_dir else HydraConfig.get().runtime.output_dir
-    run_eval(cfg, out_dir)
+    exit_on_user_error("pushgrasp-eval", run_eval, cfg, out_dir)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ from collections import deque
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from pushgrasp.apps.config import CONFIG_PATH, register, to_objects
+from pushgrasp.apps.config import CONFIG_PATH, exit_on_user_error, register, to_objects
 from pushgrasp.apps.report import write_text
 
 register()
@@ -168,7 +168,7 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None) -> str:
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 
-    run_train(cfg, HydraConfig.get().runtime.output_dir)
+    exit_on_user_error("pushgrasp-train", run_train, cfg, HydraConfig.get().runtime.output_dir)
 
 
 if __name__ == "__main__":
