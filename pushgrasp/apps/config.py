@@ -170,10 +170,15 @@ def user_errors() -> tuple[type[BaseException], ...]:
 
 
 def exit_on_user_error(app: str, fn, *args):
-    """Run ``fn(*args)``; a user error becomes ``SystemExit("<app>: <message>")``."""
+    """Run ``fn(*args)``; a user error becomes ``SystemExit("<app>: <message>")`` (set
+    ``PUSHGRASP_DEBUG=1`` for the traceback)."""
+    import os
+
     try:
         return fn(*args)
     except user_errors() as exc:
+        if os.environ.get("PUSHGRASP_DEBUG"):
+            raise
         raise SystemExit(f"{app}: {exc}") from exc
 
 
