@@ -12,7 +12,7 @@ trainer's log and checkpoints, and ``learning_curves.png`` (Figs 14-15), refresh
 ``plot_every`` iterations and at the end. A tqdm bar shows the ETA and the running grasp
 success, push success (share of pushes that changed the scene) and epsilon.
 
-A multirun puts each run in ``runs/multirun/<time>/<n>_<overrides>``; plot them together with
+A multirun puts each run in ``runs/multirun/<time>/<n>_<ablation>``; plot them together with
 ``pushgrasp-plot runs/multirun/<time>``.
 """
 

@@ -71,6 +71,6 @@ hydra:
     dir: runs/train/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: runs/multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+    subdir: ${hydra.job.num}_${ablation.name}
   job:
     chdir: false
