@@ -323,11 +323,11 @@ class Trainer:
             self._dirty = True
             if self.iteration % self.cfg.trainer.checkpoint_every == 0:
                 self.checkpoint()
+            if self.callback is not None:
+                self.callback(row)
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)
-        if self.callback is not None:
-            self.callback(row)
         if self._stop and not self._in_run:
             self._stop = False
             raise KeyboardInterrupt
@@ -346,6 +346,8 @@ class Trainer:
         total = self.cfg.trainer.iterations if iterations is None else iterations
         interrupted = False
         self._in_run = True
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, self._on_sigint) if main else None
         try:
             while self.iteration < total:
                 self.step()
@@ -355,5 +357,7 @@ class Trainer:
                     break
         finally:
             self._in_run = False
+            if main:
+                signal.signal(signal.SIGINT, previous)
             self.close()
         return TrainSummary(self.iteration, interrupted, self.log.path, self.checkpoint_path)

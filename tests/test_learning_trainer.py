@@ -1,0 +1,216 @@
+"""Trainer: the loop over a synthetic workcell, log rows, resets, checkpoints, SIGKILL + resume,
+Ctrl-C, corrupt checkpoints."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import torch
+
+from pushgrasp.learning.agent import Agent
+from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint
+from pushgrasp.learning.config import (
+    AblationConfig,
+    AgentConfig,
+    LearningConfig,
+    ModelConfig,
+    ReplayConfig,
+    TrainerConfig,
+)
+from pushgrasp.learning.synthetic import SyntheticWorkcell
+from pushgrasp.learning.trainer import LOG_FIELDS, NO_CHANGE, Trainer
+
+SIZE = 64
+
+
+def tiny_model() -> ModelConfig:
+    return ModelConfig(name="tiny", trunk="light", trunk_scale=0.5, trunk_stride=4,
+                       light_channels=[8, 8], head_channels=8, device="cpu", precision="fp32")
+
+
+def config(run_dir, iterations=6, **trainer) -> LearningConfig:
+    return LearningConfig(model=tiny_model(), agent=AgentConfig(target_sync_every=4),
+                          replay=ReplayConfig(capacity=64, batch_size=2),
+                          trainer=TrainerConfig(iterations=iterations, run_dir=str(run_dir),
+                                                **trainer))
+
+
+def cell(seed=0) -> SyntheticWorkcell:
+    return SyntheticWorkcell(size=SIZE, n_objects=3, seed=seed, block_half=4, push_pixels=8)
+
+
+def read_log(path) -> list[dict]:
+    with open(path) as f:
+        return [json.loads(line) for line in f]
+
+
+class StillWorkcell(SyntheticWorkcell):
+    """Nothing ever changes and nothing is ever grasped."""
+
+    resets = 0
+
+    def execute(self, action, heightmaps):
+        from pushgrasp.workcell import Outcome
+
+        return Outcome(action, (0.0, 0.0, 0.0), 0.0, True, False, 0.01, None)
+
+    def reset(self, n_objects=None):
+        self.resets += 1
+        super().reset(n_objects)
+
+
+def test_loop_logs_one_row_per_iteration_and_learns(tmp_path):
+    rows = []
+    t = Trainer(config(tmp_path, iterations=6, checkpoint_every=4), cell(), callback=rows.append)
+    summary = t.run()
+    assert summary.iterations == 6 and not summary.interrupted
+    log = read_log(summary.log_path)
+    assert [r["iteration"] for r in log] == list(range(6)) and rows == log
+    for r in log:
+        assert set(r) == set(LOG_FIELDS)
+        assert r["primitive"] in ("push", "grasp") and 0 <= r["rotation"] < 36
+        assert r["reward"] in (0.0, 0.5, 1.0) and np.isfinite(r["loss"])
+        assert r["epsilon"] == pytest.approx(t.agent.epsilon(r["iteration"]))
+        assert r["seconds_network"] > 0 and r["seconds_perception"] >= 0
+        expected = 1.0 if r["grasp_success"] else (0.5 if r["primitive"] == "push" and
+                                                   r["change_detected"] else 0.0)
+        assert r["reward"] == expected
+        if r["reset_reason"] is None:  # y = r + gamma * max Q_target(s'): > r for Q > 0
+            assert r["label"] != r["reward"]
+        else:
+            assert r["label"] == r["reward"]
+    assert len(t.replay) == 6 and t.agent.updates == 6 and t.agent.target_version == 1
+    ck = torch.load(summary.checkpoint_path, weights_only=True)
+    assert ck["trainer"]["iteration"] == 6
+
+
+def test_reset_after_actions_without_change(tmp_path):
+    wc = StillWorkcell(size=SIZE, n_objects=2, seed=0, block_half=4)
+    wc.resets = 0
+    t = Trainer(config(tmp_path, iterations=12, no_change_reset=5), wc)
+    t.run()
+    log = read_log(t.log_path)
+    assert [r["reset_reason"] for r in log].count(NO_CHANGE) == 2
+    assert [r["iteration"] for r in log if r["reset_reason"]] == [4, 9]
+    assert all(r["reward"] == 0 and not r["change_detected"] for r in log)
+    assert wc.resets == 3  # the start, and two resets
+    assert [r["scene"] for r in log] == [0] * 5 + [1] * 5 + [2] * 2
+
+
+def test_grasp_only_ablation_never_pushes(tmp_path):
+    cfg = config(tmp_path, iterations=5)
+    cfg.ablation = AblationConfig(name="grasp_only", grasp_only=True)
+    t = Trainer(cfg, cell())
+    t.run()
+    assert {r["primitive"] for r in read_log(t.log_path)} == {"grasp"}
+    cfg2 = config(tmp_path / "m", iterations=1)
+    cfg2.ablation = AblationConfig(name="sgd_no_momentum", sgd_no_momentum=True)
+    assert Trainer(cfg2, cell()).agent.optimizer.param_groups[0]["momentum"] == 0.0
+
+
+SCRIPT = textwrap.dedent("""
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from test_learning_trainer import config, cell
+    from pushgrasp.learning.trainer import Trainer
+
+    def hook(row):
+        print("done", row["iteration"], flush=True)
+        if row["iteration"] == {pause}:
+            print("PAUSE", flush=True)
+            time.sleep(600)   # killed here, between iterations
+
+    Trainer(config({run_dir!r}, iterations=12, checkpoint_every=4, seed=3), cell(3),
+            callback=hook).run()
+""")
+
+
+def test_sigkill_then_resume_continues_the_log_without_gap_or_duplicate(tmp_path):
+    run_dir = tmp_path / "run"
+    script = SCRIPT.format(tests=os.path.dirname(__file__), pause=9, run_dir=str(run_dir))
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:
+            if line.strip() == "PAUSE":
+                break
+        else:
+            pytest.fail(f"the training subprocess ended early (rc {proc.wait()})")
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert len(read_log(run_dir / "log.jsonl")) == 10  # iterations 0..9 were logged
+    ck = load_checkpoint(str(run_dir / "checkpoint.pt"))
+    assert ck["trainer"]["iteration"] == 8  # the last checkpoint: after iteration 7
+
+    t = Trainer(config(run_dir, iterations=12, checkpoint_every=4, seed=3, resume=True), cell(3))
+    assert t.iteration == 8 and t.agent.updates == 8 and len(t.replay) == 8
+    for name, p in t.agent.online.state_dict().items():  # the model equals the checkpoint
+        assert torch.equal(p, ck["agent"]["online"][name]), name
+    for name, p in t.agent.target.state_dict().items():
+        assert torch.equal(p, ck["agent"]["target"][name]), name
+    assert t.rng.bit_generator.state == ck["trainer"]["numpy_rng"]
+    assert [r["iteration"] for r in read_log(t.log_path)] == list(range(8))  # 8, 9 dropped
+    t.run()
+    assert [r["iteration"] for r in read_log(t.log_path)] == list(range(12))
+    assert t.agent.updates == 12 and len(t.replay) == 12
+
+
+def test_ctrl_c_finishes_the_iteration_and_checkpoints(tmp_path):
+    def hook(row):
+        if row["iteration"] == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    t = Trainer(config(tmp_path, iterations=50, checkpoint_every=100), cell(), callback=hook)
+    # SIGINT arrives while iteration 2 reports: the run stops once that iteration is whole
+    summary = t.run()
+    assert summary.interrupted and summary.iterations == 3
+    assert load_checkpoint(summary.checkpoint_path)["trainer"]["iteration"] == summary.iterations
+    # an app loop calling step() gets KeyboardInterrupt after a whole iteration
+    t2 = Trainer(config(tmp_path / "app", iterations=50, checkpoint_every=100), cell())
+    t2.step()
+    t2.callback = hook
+    t2.step()
+    with pytest.raises(KeyboardInterrupt):
+        t2.step()
+    t2.close()
+    assert load_checkpoint(t2.checkpoint_path)["trainer"]["iteration"] == 3
+
+
+def test_corrupt_or_truncated_checkpoint_gives_a_clear_error(tmp_path):
+    t = Trainer(config(tmp_path, iterations=2), cell())
+    t.run()
+    path = t.checkpoint_path
+    data = open(path, "rb").read()
+    with open(path, "wb") as f:
+        f.write(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated or corrupt"):
+        Trainer(config(tmp_path, iterations=4, resume=True), cell())
+    with open(path, "wb") as f:
+        f.write(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError, match="truncated or corrupt"):
+        load_checkpoint(path)
+    torch.save({"weights": torch.zeros(2)}, path)
+    with pytest.raises(CheckpointError, match="not a pushgrasp training checkpoint"):
+        load_checkpoint(path)
+    with pytest.raises(CheckpointError, match="does not exist"):
+        Trainer(config(tmp_path / "empty", iterations=4, resume=True), cell())
+    with pytest.raises(FileExistsError, match="resume=true"):
+        Trainer(config(tmp_path, iterations=4), cell())  # the log of the old run is there
+
+
+def test_policy_loads_from_a_checkpoint(tmp_path):
+    t = Trainer(config(tmp_path, iterations=2), cell())
+    t.run()
+    agent = Agent.from_checkpoint(t.checkpoint_path)
+    hm = cell().observe()
+    a1 = agent.select(hm.color, hm.height, 0, np.random.default_rng(0), explore=False).action
+    a2 = t.agent.select(hm.color, hm.height, 0, np.random.default_rng(0), explore=False).action
+    assert a1 == a2
