@@ -145,6 +145,16 @@ def test_trajectory_must_start_at_the_arm(arm, fake):
     assert len(fake.scripts) == n
 
 
+def test_servo_rate_above_a_cb3_control_cycle_is_refused():
+    with FakeURController(version=(3, 15, 7, 106331)) as cb3:
+        arm = UR5Arm(config_for(cb3, servo_rate=500.0))
+        with pytest.raises(HardwareError, match="servo_rate=500.0 Hz .* CB3"):
+            arm.connect()
+        assert not arm.is_connected
+        with UR5Arm(config_for(cb3)) as ok:
+            assert ok.is_connected
+
+
 def test_not_connected_is_a_clear_error(fake):
     arm = UR5Arm(config_for(fake))
     with pytest.raises(NotConnected, match="connect"):

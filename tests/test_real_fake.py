@@ -217,7 +217,7 @@ def test_command_line_prints_its_ports():
         assert "RTDE on 127.0.0.1:" in line and "URScript on 127.0.0.1:" in line
         port = int(line.split("RTDE on 127.0.0.1:")[1].split(",")[0])
         with rtde.RTDEClient("127.0.0.1", port, timeout=2.0) as c:
-            assert c.controller_version[0] == 3
+            assert c.controller_version[0] == 5
     finally:
         proc.terminate()
         proc.wait(timeout=10)

@@ -244,7 +244,7 @@ def test_unreachable_controller_is_a_clear_error():
 
 def test_handshake_outputs_stream_and_pause(fake):
     with rtde.RTDEClient("127.0.0.1", fake.rtde_port, timeout=1.0) as c:
-        assert c.controller_version == (3, 15, 7, 106331)
+        assert c.controller_version == (5, 11, 1, 108318)
         recipe = c.setup_outputs(rtde.DEFAULT_OUTPUTS, 500.0)
         assert recipe.types[rtde.DEFAULT_OUTPUTS.index("actual_q")] == "VECTOR6D"
         with pytest.raises(HardwareTimeout):

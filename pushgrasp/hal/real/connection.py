@@ -89,6 +89,11 @@ class URConnection:
         self.rtde, self.script = self._make_rtde(), self._make_script()
         try:
             self.rtde.connect()
+            major = self.rtde.controller_version[0]
+            if major < 5 and self.cfg.servo_rate > 125.0:
+                raise HardwareError(
+                    f"robot.servo_rate={self.cfg.servo_rate} Hz is faster than this CB3 "
+                    f"controller's 125 Hz control cycle (software {major}.x); use 125")
             self.rtde.setup_outputs(self.outputs, self.cfg.rtde_frequency)
             self.rtde.start()
             self.rtde.wait_for_state(0, timeout=self.cfg.state_timeout)

@@ -67,7 +67,8 @@ log = logging.getLogger(__name__)
 #: A comfortable start pose (rad): elbow up, tool pointing down, above the workspace.
 DEFAULT_Q0 = np.array([0.0, -1.9, 1.9, -1.571, -1.571, 0.0])
 
-CONTROLLER_VERSION = (3, 15, 7, 106331)  # CB3 software 3.15.7
+#: Reported by 'v': an e-Series software version, the controllers that stream RTDE at 500 Hz.
+CONTROLLER_VERSION = (5, 11, 1, 108318)
 
 
 class ScriptError(Exception):
@@ -250,8 +251,10 @@ class FakeURController:
     """Loopback fake UR5 controller (see module docstring)."""
 
     def __init__(self, rate: float = 500.0, q0: np.ndarray | None = None,
-                 rg2: FakeRG2 | None = None, trace_length: int = 200_000) -> None:
+                 rg2: FakeRG2 | None = None, trace_length: int = 200_000,
+                 version: tuple[int, int, int, int] = CONTROLLER_VERSION) -> None:
         self.rate = float(rate)
+        self.version = tuple(int(v) for v in version)
         self.dt = 1.0 / self.rate
         self.q = np.array(DEFAULT_Q0 if q0 is None else q0, dtype=np.float64)
         self.qd = np.zeros(6)
@@ -584,7 +587,7 @@ class FakeURController:
             ok = len(payload) == 2 and struct.unpack(">H", payload)[0] == rtde.PROTOCOL_VERSION
             return P(ptype, bytes([int(ok)]))
         if ptype == rtde.GET_URCONTROL_VERSION:
-            return P(ptype, struct.pack(">IIII", *CONTROLLER_VERSION))
+            return P(ptype, struct.pack(">IIII", *self.version))
         if ptype == rtde.CONTROL_PACKAGE_SETUP_OUTPUTS:
             if len(payload) < 8:
                 return P(ptype, b"\x00")
