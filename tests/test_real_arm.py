@@ -155,6 +155,13 @@ def test_servo_rate_above_a_cb3_control_cycle_is_refused():
             assert ok.is_connected
 
 
+def test_a_misnamed_width_field_is_reported_by_name_at_connect(fake):
+    cfg = config_for(fake, gripper=GripperConfig(width_field="tool_analog_input2"))
+    with pytest.raises(rtde.UnknownField, match="tool_analog_input2") as e:
+        RG2Gripper(cfg).connect()
+    assert e.value.names == ["tool_analog_input2"]
+
+
 def test_not_connected_is_a_clear_error(fake):
     arm = UR5Arm(config_for(fake))
     with pytest.raises(NotConnected, match="connect"):
