@@ -27,18 +27,19 @@ SUITE = "sim"
 
 def _object_targets(world: SimWorld) -> list[tuple[float, float, float, float]]:
     """(x, y, top z, yaw) of the objects over the workspace, in scene order."""
-    boxes = world.scene._object_aabbs()
+    boxes = world.scene.object_boxes()
+    inside = set(world.scene.in_workspace())
     out = []
-    for (name, T), box in zip(world.scene.object_poses().items(), boxes, strict=True):
-        if name in world.scene.in_workspace():
-            out.append((float(T[0, 3]), float(T[1, 3]), float(box[1, 2]),
+    for name, T in world.scene.object_poses().items():
+        if name in inside:
+            out.append((float(T[0, 3]), float(T[1, 3]), float(boxes[name][1][2]),
                         math.atan2(T[1, 0], T[0, 0])))
     return out
 
 
 def _free(world: SimWorld, x: float, y: float, margin: float) -> bool:
     """No object's box comes within ``margin`` of (x, y) in the plane."""
-    for lo, hi in world.scene._object_aabbs():
+    for lo, hi in world.scene.object_boxes().values():
         if lo[0] - margin < x < hi[0] + margin and lo[1] - margin < y < hi[1] + margin:
             return False
     return True

@@ -2,11 +2,14 @@
 
 How a scene changes its objects (chosen by measurement, see the ``sim`` benchmark): a new set of
 objects (``reset``/``place``) rebuilds the model from the world's base ``MjSpec`` plus one free body
-per object and compiles it (about 5-15 ms for 26 blocks, plus ~30 ms for a new offscreen
-renderer), so the model holds exactly the objects of the scene and a seed gives the same model and
-the same scene bit for bit. A grasped object is *parked* instead (moved onto the table plane 2 m
+per object and compiles it (3-8 ms, plus 35-80 ms for a new offscreen renderer, against 0.2-1 s
+for the drop and settling that follow), so the model holds exactly the objects of the scene (no
+parked pool of 8 shapes x 26 bodies slowing every collision pass) and a seed gives the same model
+and the same scene bit for bit. A grasped object is *parked* instead (moved onto the table plane 2 m
 away, out of the camera's view, where it touches only the table and soon sleeps): removal happens
-after every successful grasp and parking costs nothing, where a rebuild would cost ~40 ms.
+after every successful grasp and parking costs nothing, where a rebuild would cost 40-90 ms.
+Objects that bounce off the workspace during a drop are dropped again (as VPG re-drops), so a
+fresh scene has all of its objects over the workspace.
 
 Dropping: objects keep the random orientation of their specs; each one, in turn, starts
 ``drop_clearance`` above the highest box under its footprint, at whichever of a few seeded
@@ -329,6 +332,14 @@ class Scene:
             T[:3, 3] = qpos[:3]
             poses[o.name] = T
         return poses
+
+    def object_boxes(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """World-frame axis-aligned bounding box ``(min xyz, max xyz)`` of every live object
+        (from its geoms' boxes: conservative for round shapes)."""
+        self._world.sync()
+        boxes = self._object_aabbs()
+        return {o.name: (boxes[i, 0].copy(), boxes[i, 1].copy())
+                for i, o in enumerate(self.objects) if not o.removed}
 
     def _centres(self) -> dict[str, np.ndarray]:
         """Object frame origins (the object library puts them at the bounding-box centre)."""

@@ -24,6 +24,16 @@ Choices made where the issue is silent:
   MuJoCo's offscreen renderer.
 * Collision groups: table, objects and robot are separate bits; the robot never collides with
   itself, everything else collides (see ``COLLIDE_*``).
+* Table: a plane (contacts with a plane cost a fraction of box-box contacts), drawn as a
+  1.4 x 1.2 m rectangle; for contacts it has no edge, so a pushed-out object stays on the table
+  outside the workspace, where ``scene.objects_out()`` reports it.
+* Physics ("fast but honest"): 2 ms steps, ``implicitfast``, pyramidal friction cones with
+  ``impratio`` 10 (at 1 the blocks slid and crept at mm/s; elliptic cones made piles jitter),
+  solver tolerance 1e-6, and MuJoCo's island sleeping: an island at rest costs nothing until
+  something touches it, as with the Bullet deactivation VPG's V-REP scenes used. Measured with
+  26 objects (2 shared cores): about 11-15x real time while the arm pushes through the pile,
+  2.5-5x with every object awake (sleeping off, the worst case).
+* Arm control: see ``devices`` (computed torque, chosen by measured tracking error).
 """
 
 from __future__ import annotations
