@@ -62,7 +62,11 @@ class RG2Gripper(Gripper):
         self._holding = True
         if self.gcfg.mode == "urcap" and not self.cfg.dry_run \
                 and self.connection.guard.stopped is None:
-            self._command([], None)  # read the width once
+            try:
+                self._command([], None)  # read the width once
+            except BaseException:
+                self.disconnect()
+                raise
 
     def disconnect(self) -> None:
         if self._holding:
