@@ -17,7 +17,7 @@ import pytest
 
 from pushgrasp.control import primitives
 from pushgrasp.control.config import PrimitiveConfig
-from pushgrasp.hal.interfaces import OutOfWorkspace
+from pushgrasp.hal.interfaces import OutOfWorkspace, ProtectiveStop
 from pushgrasp.hal.real.arm import UR5Arm
 from pushgrasp.hal.real.config import GripperConfig, RealConfig
 from pushgrasp.hal.real.fake_controller import FakeRG2, FakeURController
@@ -148,6 +148,24 @@ def test_push_goes_through_the_expected_poses():
         assert fake.rg2.width == pytest.approx(0.0)
         assert p[:, 2].min() >= z_push - 0.002
         np.testing.assert_allclose(trace[-1][1], CFG.home_joints, atol=0.01)
+
+
+def test_protective_stop_mid_grasp_ends_the_sequence_and_nothing_more_is_sent():
+    with FakeURController(rg2=FakeRG2(object_width=0.05)) as fake:
+        arm, gripper = cell(fake)
+        with arm, gripper:
+            fake.fault_during_motion("protective_stop", after=0.1)  # during the approach
+            with pytest.raises(ProtectiveStop):
+                primitives.grasp(arm, gripper, -0.5, 0.0, 0.03, 0.0, WS, CFG)
+            stop_time = next(t for t, kind, v in fake.events if kind == "fault")
+            n = len(fake.scripts)
+            # the next primitive is refused before sending, too
+            with pytest.raises(ProtectiveStop, match="latched"):
+                primitives.push(arm, gripper, -0.5, 0.0, 0.03, 0.0, WS, CFG)
+            time.sleep(0.1)
+            assert len(fake.scripts) == n
+            assert not [e for e in fake.events if e[0] > stop_time and e[1] == "program"]
+            assert fake.rg2.target > 0.1  # the gripper never got the close command
 
 
 def test_out_of_workspace_grasp_sends_nothing():
