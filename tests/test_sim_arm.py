@@ -122,3 +122,26 @@ def test_stop_holds_the_current_position(world):
     world.arm.stop()
     world.step(100)
     assert np.abs(world.arm.joint_positions() - q).max() < 1e-5
+
+
+def test_spec_hook_attaches_to_the_gripper_before_compiling():
+    import mujoco
+
+    from pushgrasp.hal.sim.world import GRIPPER_BODY, TOOL0_BODY
+
+    def hook(spec):
+        assert spec.body(TOOL0_BODY) is not None
+        plate = spec.body(GRIPPER_BODY).add_body()
+        plate.name = "test_plate"
+        plate.pos = [0.0, 0.05, 0.1]
+        geom = plate.add_geom()
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = [0.02, 0.02, 0.002]
+        geom.contype = geom.conaffinity = 0
+
+    w = SimWorld(SimConfig(), seed=0, spec_hook=hook)
+    w.scene.place([])  # survives scene rebuilds
+    w.sync()
+    T = w.arm.tcp_pose()
+    plate = w.model.body("test_plate").id
+    assert np.allclose(w.data.xpos[plate], T[:3, :3] @ [0.0, 0.05, 0.1] + T[:3, 3], atol=1e-9)
