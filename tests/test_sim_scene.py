@@ -174,3 +174,21 @@ def test_bad_input_names_the_problem():
         world.scene.reset(-1)
     with pytest.raises(KeyError, match="object_7"):
         world.scene.remove("object_7")
+
+
+def test_a_mujoco_fatal_error_becomes_a_recoverable_fault(monkeypatch):
+    from pushgrasp.hal.sim.devices import SimulationFault
+
+    world = SimWorld(SimConfig(), seed=2)
+    world.scene.reset(3)
+
+    def broken(m, d):
+        raise mujoco.FatalError("mju_makeFrame: xaxis of contact frame undefined")
+
+    monkeypatch.setattr(mujoco, "mj_step2", broken)
+    with pytest.raises(SimulationFault, match="contact frame"):
+        world.step(1)
+    assert "contact frame" in world.scene.check_fault()
+    monkeypatch.undo()
+    world.scene.recover()
+    assert world.scene.check_fault() is None and len(world.scene.live_objects()) == 3

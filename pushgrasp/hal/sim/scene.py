@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from pushgrasp.hal.sim.devices import SimulationFault
 from pushgrasp.hal.sim.objects import euler_to_matrix
 from pushgrasp.hal.sim.world import (
     COLLIDE_OBJECT,
@@ -275,7 +276,10 @@ class Scene:
         t0 = w.data.time
         ok = False
         while w.data.time - t0 < max_time - 1e-9:
-            speeds = self.window_speeds(0.1)
+            try:
+                speeds = self.window_speeds(0.1)
+            except SimulationFault:
+                break  # reported by check_fault(); recover() rebuilds the scene
             if self.check_fault() is not None:
                 break
             if w.data.time - t0 >= s.settle_min_time and (speeds.max(initial=0.0)
@@ -399,6 +403,8 @@ class Scene:
         w = self._world
         d = w.data
         s = w.cfg.scene
+        if w.fatal_error is not None:
+            return w.fatal_error
         for field in ("qpos", "qvel", "qacc", "ctrl"):
             values = getattr(d, field)
             if not np.all(np.isfinite(values)):

@@ -418,6 +418,7 @@ class SimWorld:
         self._grip_goal = self._grip_ctrl
         self._grip_rate = 0.0
         self._warnings0 = np.array([w.number for w in self.data.warning])
+        self.fatal_error: str | None = None
         self._dirty = True
 
     def reset_robot(self) -> None:
@@ -481,7 +482,20 @@ class SimWorld:
         return tau
 
     def step_once(self) -> None:
-        """One physics step with the arm and gripper controllers in the loop."""
+        """One physics step with the arm and gripper controllers in the loop.
+
+        A MuJoCo fatal error (e.g. a degenerate contact frame) becomes a ``SimulationFault``
+        and stays reported by ``scene.check_fault()`` until the scene is rebuilt."""
+        try:
+            self._step_once()
+        except mujoco.FatalError as exc:
+            from pushgrasp.hal.sim.devices import SimulationFault
+
+            self.fatal_error = f"MuJoCo error: {exc}"
+            raise SimulationFault(f"simulation fault: {self.fatal_error}; call "
+                                  "world.scene.recover()") from exc
+
+    def _step_once(self) -> None:
         m, d = self.model, self.data
         mujoco.mj_step1(m, d)
         d.ctrl[:6] = self._arm_torque()
