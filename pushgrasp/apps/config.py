@@ -159,7 +159,10 @@ def register() -> None:
 def user_errors() -> tuple[type[BaseException], ...]:
     """Exceptions a user's input causes (bad value, missing file, corrupt checkpoint): the apps
     print their message and exit with status 2 instead of a traceback."""
-    types: list[type[BaseException]] = [ValueError, FileNotFoundError, FileExistsError]
+    from omegaconf.errors import MissingMandatoryValue
+
+    types: list[type[BaseException]] = [ValueError, FileNotFoundError, FileExistsError,
+                                        MissingMandatoryValue]
     try:
         from pushgrasp.learning.checkpoint import CheckpointError
 
