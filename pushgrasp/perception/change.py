@@ -4,33 +4,39 @@ Two rules, chosen by ``ChangeConfig.method``:
 
 - ``"pdd"`` (paper, eqs 44-45): PDD = sum over pixels of |s_t - s_(t-1)| on the height maps,
   change if PDD > tau. Units: metre-pixels (the sum of per-pixel height differences in metres; at
-  0.002 m/pixel, multiply by 4e-6 m^2 for the swept volume). Pixels whose |dh| is below
+  0.002 m/pixel, multiply by 4e-6 m^2 for the swept volume). Pixels whose |dh| is at most
   ``pdd_deadband`` are left out of the sum: without it, depth noise alone adds up over the
-  50 176 pixels to as much as a moved block (about 60 metre-pixels for 1 mm noise).
+  50 176 pixels to about as much as a moved block.
 - ``"pixel_count"`` (VPG): change if more than ``pixel_count_threshold`` pixels have
   ``dh_min < |dh| < dh_max``.
 - ``"either"``: change if either rule fires.
 
-Defaults (``ChangeConfig``): ``method="pdd"``, tau = 8 metre-pixels, dead band 5 mm; VPG's count
-rule keeps its 300 pixels. Measured with ``perception.bench.measure_change_detection`` (60
-scripted trials in the simulation, seed 0, 1 mm depth noise, 1-6 training blocks, default
-``border_min`` fill): 20 pushes aimed at a block (18 moved one by 2-6.5 cm, 2 grazed nothing),
-20 pushes into free space, 20 pairs of captures of a still scene; labels from the simulator's
-object poses (moved: > 1 cm or > 5 deg; unchanged: < 1 mm and < 0.5 deg).
+Defaults (``ChangeConfig``): ``method="pdd"``, tau = 6 metre-pixels with a 1 cm dead band (VPG's
+``dh_min``); VPG's count rule keeps its 300 pixels. Measured with
+``perception.bench.measure_change_detection`` in the simulation (1-6 training blocks, default
+``border_min`` fill): pushes aimed at a block (starting 5-10 cm behind it, up to 4 cm off its
+axis), pushes into free space, and pairs of captures of a still scene; labels from the
+simulator's object poses (moved: > 1 cm or > 5 deg; unchanged: < 1 mm and < 0.5 deg; one push
+in between, at 2 mm noise, was left out). 1 mm noise: 60 trials, seed 0; 2 mm noise: 2 x 30
+trials, seeds 0 and 1 (pushes blocked by a stack or refused as out of reach are not counted).
 
-=================  ==================  ===============  ======  ======
-score              max over unchanged  min over moved   FP      FN
-=================  ==================  ===============  ======  ======
-raw PDD            39.3                51.2             --      --
-PDD, 5 mm band     3.3                 14.6             0 / 42  0 / 18
-pixel count        78                  500              0 / 42  0 / 18
-=================  ==================  ===============  ======  ======
+=====  =====================  ===============  ===============  ========  ========
+noise  score                  max, unchanged   min, moved       FP        FN
+=====  =====================  ===============  ===============  ========  ========
+1 mm   raw PDD (eq. 44)       39.3             51.2
+1 mm   PDD, 1 cm dead band    3.2              14.1             0 / 42    0 / 18
+1 mm   pixel count            78               500              0 / 42    0 / 18
+2 mm   raw PDD (eq. 44)       78.5             79.7
+2 mm   PDD, 5 mm dead band    9.6              10.4
+2 mm   PDD, 1 cm dead band    5.3              6.3              0 / 23    0 / 16
+2 mm   pixel count            140              273              0 / 23    2 / 16
+=====  =====================  ===============  ===============  ========  ========
 
-Raw PDD carries a noise floor of ~36 metre-pixels at 1 mm noise (it grows with the noise), so a
-threshold on it would have to be retuned for every sensor; with the dead band the unchanged
-scenes stay below 3.3 (edge cells flickering between an object top and the table), the moved
-ones above 14.6, and tau = 8 sits near their geometric mean. With 2 mm noise: see
-``ChangeConfig`` for the rerun.
+Raw PDD carries a noise floor that doubles with the noise (36 metre-pixels at 1 mm, 73 at 2 mm)
+and leaves no usable gap at 2 mm; with the dead band the unchanged scenes score only the edge
+cells that flicker between an object top and the table. The smallest moves detected are a
+block shifted 6 mm and turned 7-19 deg (6.3 and 6.9 at 2 mm noise), which VPG's 300-pixel rule
+misses. Both rules take well under 1 ms on 224 x 224 maps.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """Configuration of perception: heightmaps, input normalisation, change detection, calibration.
 
 ``PerceptionConfig`` is the group the training and evaluation apps compose (its fields mirror a
-``perception:`` section of their yaml); ``CalibrateConfig`` mirrors ``conf/calibrate.yaml``.
+``perception:`` section of their yaml); ``CalibrationConfig``, with the app's own fields added by
+``pushgrasp.apps.calibrate.CalibrateAppConfig``, mirrors ``conf/calibrate.yaml``.
 The default values that were chosen by measurement say where the measurement lives.
 """
 
@@ -13,8 +14,11 @@ from dataclasses import dataclass, field
 @dataclass
 class HeightmapConfig:
     # How cells that no point reached are filled: "zero" (VPG), "nearest", "border_min" (see
-    # ``perception.heightmap``). Chosen by measurement against the simulator's true heights:
-    # see ``perception.bench.measure_fill_errors``.
+    # ``perception.heightmap``). Measured against ray-cast true heights on 8 simulated scenes of
+    # 4-10 dropped blocks, 1 mm depth noise (``perception.bench.measure_fill_errors(8)``): 1.5 %
+    # of the cells are holes (mostly shadows along object edges); mean |error| on them
+    # border_min 1.49 mm (4.3 % off by > 5 mm), zero 1.63 mm (4.7 %), nearest 21.8 mm (46 %).
+    # border_min also fills holes of missing depth inside a surface (tests), so it is the default.
     fill: str = "border_min"
 
 
@@ -32,10 +36,11 @@ class NormalizationConfig:
 @dataclass
 class ChangeConfig:
     # "pdd" (eq. 45), "pixel_count" (VPG) or "either". Thresholds measured on scripted simulated
-    # pushes with depth noise on: see the docstring of ``perception.change``.
+    # pushes with 1 and 2 mm depth noise (0 false positives, 0 false negatives in 99 labelled
+    # trials): see the table in the docstring of ``perception.change``.
     method: str = "pdd"
-    pdd_threshold: float = 8.0  # tau of eq. 45, metre-pixels (sum of |dh| in metres)
-    pdd_deadband: float = 0.005  # m; per-pixel |dh| at or below this is noise, not summed
+    pdd_threshold: float = 6.0  # tau of eq. 45, metre-pixels (sum of |dh| in metres)
+    pdd_deadband: float = 0.01  # m; per-pixel |dh| at or below this is noise, not summed
     dh_min: float = 0.01  # m (VPG)
     dh_max: float = 0.3  # m (VPG)
     pixel_count_threshold: int = 300  # pixels (VPG)
