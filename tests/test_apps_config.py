@@ -7,6 +7,7 @@ from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
+import pushgrasp.apps.calibrate  # noqa: F401  (registers calibrate_schema)
 from pushgrasp.apps.build import available_scenarios, load_scenario
 from pushgrasp.apps.config import (
     CONFIG_MODULE,
@@ -16,6 +17,7 @@ from pushgrasp.apps.config import (
     robot_backend,
     to_objects,
 )
+from pushgrasp.control.config import PrimitiveConfig
 from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.hal.sim.config import SimConfig
 from pushgrasp.learning.config import AblationConfig, ModelConfig
@@ -23,8 +25,9 @@ from pushgrasp.workcell import WorkcellConfig
 
 register()
 
-APPS_WITH_GROUPS = {"train": ("robot", "model", "ablation", "scenario"),
-                    "eval": ("robot", "model", "scenario")}
+APPS_WITH_GROUPS = {"train": ("robot", "primitives", "model", "ablation", "scenario"),
+                    "eval": ("robot", "primitives", "model", "scenario"),
+                    "calibrate": ("robot",)}
 APP_OVERRIDES = {"eval": ["checkpoint=some.pt"]}
 
 
@@ -55,6 +58,7 @@ def _compose(app, overrides=()):
 
 def test_groups_have_the_issue_options():
     assert set(options("robot")) >= {"sim", "real"}
+    assert "default" in options("primitives")
     assert set(options("model")) >= {"paper", "light"}
     assert set(options("ablation")) >= {"full", "grasp_only", "no_push_reward",
                                         "sgd_no_momentum"}
@@ -70,12 +74,15 @@ def test_every_group_option_composes(hydra_ctx, app):
         for option in options(group):
             extra = ["scenario.testcase=/tmp/case.txt"] if option == "file" else []
             cfg = _compose(app, [f"{group}={option}", *extra])
-            objs = to_objects(cfg, "robot", "model", "workcell", "perception", "primitives")
-            assert isinstance(objs["robot"], SimConfig if option != "real" else
-                              (RealConfig if group == "robot" else SimConfig))
-            assert robot_backend(cfg) == ("real" if option == "real" else "sim")
+            real = group == "robot" and option == "real"
+            assert isinstance(to_objects(cfg, "robot")["robot"], RealConfig if real else SimConfig)
+            assert robot_backend(cfg) == ("real" if real else "sim")
+            if app == "calibrate":
+                continue
+            objs = to_objects(cfg, "model", "workcell", "perception", "primitives")
             assert isinstance(objs["model"], ModelConfig)
             assert isinstance(objs["workcell"], WorkcellConfig)
+            assert isinstance(objs["primitives"], PrimitiveConfig)
             if group == "scenario":
                 sc = to_objects(cfg, "scenario")["scenario"]
                 assert isinstance(sc, ScenarioConfig) and sc.name == option
