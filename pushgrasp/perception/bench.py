@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -255,12 +256,16 @@ def _synthetic_frame():
 
 def _calibration_seconds() -> float:
     from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
 
     from pushgrasp.apps import calibrate as app
 
-    with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
-        cfg = compose("calibrate", overrides=[
-            f"output={os.path.join(os.path.abspath('.'), 'runs', 'bench', 'camera_pose.json')}"])
+    out = os.path.join(tempfile.mkdtemp(prefix="pushgrasp_bench_"), "camera_pose.json")
+    if GlobalHydra.instance().is_initialized():  # inside pushgrasp-bench: same config search path
+        cfg = compose("calibrate", overrides=[f"output={out}"])
+    else:
+        with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
+            cfg = compose("calibrate", overrides=[f"output={out}"])
     t0 = time.perf_counter()
     app.run_calibration(cfg, log=lambda *_: None)
     return time.perf_counter() - t0
