@@ -75,9 +75,11 @@ def _rotation_error_deg(Ra, Rb) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(Ra.T @ Rb) - 1) / 2, -1, 1))))
 
 
-def test_sim_calibration_recovers_pose_and_depth_scale_and_skips_bad_data(tmp_path, capsys):
+@pytest.mark.parametrize("noise", [0.0, 0.002])
+def test_sim_calibration_recovers_pose_and_depth_scale_and_skips_bad_data(tmp_path, capsys,
+                                                                          noise):
     out = tmp_path / "camera_pose.json"
-    cfg = _cfg(f"output={out}")
+    cfg = _cfg(f"output={out}", f"robot.camera.depth_noise_std={noise}")
     world = app.build_calibration_world(cfg)
     T_true = world.camera.pose
     # Perturbed initial guess: the board is aimed at a point 6 cm off the real camera.

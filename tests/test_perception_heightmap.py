@@ -184,3 +184,27 @@ def test_border_fill_closes_sampling_gaps_of_a_far_oblique_view():
     edge = cv2.dilate(m, k).astype(bool) & ~cv2.erode(m, k).astype(bool)
     assert np.abs(filled.height - truth)[~edge].max() <= 0.002  # table gaps and shadow too
     assert np.abs(raw.height - truth)[~edge].max() > 0.05  # while "zero" leaves holes in the top
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_random_boxes_and_cameras_agree_with_geometry(seed):
+    rng = np.random.default_rng(seed)
+    eye = (-0.5 + rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(0.75, 0.95))
+    T = look_at(eye, (-0.5, 0.0, 0.0), up=tuple(rng.normal(size=3)))
+    boxes = []
+    for _ in range(3):
+        size = tuple(rng.uniform([0.03, 0.03, 0.02], [0.10, 0.06, 0.10]))
+        center = (rng.uniform(-0.66, -0.34), rng.uniform(-0.16, 0.16), size[2] / 2)
+        boxes.append(Box(center, size, float(rng.uniform(0, np.pi))))
+    frame = render_boxes(K, T, boxes)
+    hm = heightmaps(frame, WS, fill="border_min")
+    truth = true_heightmap(WS, boxes)
+    k = np.ones((3, 3), np.uint8)
+    fp = (truth > 0).astype(np.uint8)
+    edge = cv2.dilate(fp, k).astype(bool) & ~cv2.erode(fp, k).astype(bool)
+    err = np.abs(hm.height - truth)[~edge]
+    # Away from footprint edges every cell is right to 2 mm, except where a taller box hides a
+    # lower one from this camera (its shadow is filled with the table): allow 0.1 % of cells
+    # ("nearest" fails this with 0.8-0.9 %: it smears box tops into their shadows).
+    assert np.mean(err > 0.002) < 0.001
+    assert np.median(err) < 1e-4
