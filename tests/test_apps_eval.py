@@ -65,3 +65,21 @@ def test_find_run_config(tmp_path):
     ckpt.write_bytes(b"")
     assert find_run_config(str(ckpt)) == str(tmp_path / "config.yaml")
     assert find_run_config(str(tmp_path)) == str(tmp_path / "config.yaml")
+
+
+def test_testcase_jitter_is_small_seeded_and_optional():
+    from pushgrasp.apps.eval import jittered
+    from pushgrasp.hal.sim.testcases import load_testcase
+
+    case = load_testcase("challenging/00")
+    a = jittered(case, np.random.default_rng([0, 1]), 0.001, 0.0175)
+    b = jittered(case, np.random.default_rng([0, 1]), 0.001, 0.0175)
+    c = jittered(case, np.random.default_rng([0, 2]), 0.001, 0.0175)
+    assert a == b and a != c
+    for s0, s1 in zip(case, a, strict=True):
+        d = np.subtract(s1.position, s0.position)
+        assert np.all(np.abs(d[:2]) <= 0.001) and d[2] == 0.0 and np.abs(d[:2]).max() > 0
+        e = np.subtract(s1.euler, s0.euler)
+        assert e[0] == e[1] == 0.0 and 0 < abs(e[2]) <= 0.0175
+        assert s1.shape == s0.shape and s1.color == s0.color
+    assert jittered(case, np.random.default_rng(0), 0.0, 0.0) == case

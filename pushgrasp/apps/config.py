@@ -115,6 +115,9 @@ class EvalAppConfig:
     seed: int = 0
     max_failures: int = 10  # the clearance rule: a run ends after more than this many failures
     max_actions: int = 100  # safety cap per run (counted as not completed)
+    # per-run seeded jitter of a test case (the simulator is deterministic): m in x, y; rad yaw
+    testcase_jitter_position: float = 0.001
+    testcase_jitter_yaw: float = 0.0175
     model_from_checkpoint: bool = True  # use the model section of the checkpoint's run config
     qmap_pngs: int = 2  # Q-map heatmaps saved per scenario (first actions of the first run)
     video: bool = False  # MP4 of the first run of each scenario

@@ -13,14 +13,19 @@ Writes into the output directory: ``episodes.jsonl`` (one row per action, the lo
 computed from), ``report.md`` (Tables 2-4 layout, with the metric definitions), ``report.json``,
 ``qmaps/*.png`` (Figs 11-12) and, with ``video=true``, ``video/<scenario>.mp4``.
 
-Where the issue was silent: the model preset is read from the checkpoint's training run
-(``config.yaml`` beside or above the checkpoint) unless ``model_from_checkpoint=false``; run
-``k`` of a scenario uses seed ``(seed, k)`` for its drop, so reruns are reproducible; a run cut by
-``max_actions`` counts as not completed.
+Where the issue was silent: the simulation is deterministic, so the n runs of a test case would
+all be the same; each run therefore perturbs the arrangement by a seeded jitter
+(``testcase_jitter_position`` = 1 mm in x and y, ``testcase_jitter_yaw`` = 1 degree about the
+vertical, small beside the 2 mm gaps of the packed cases; 0 turns it off). The model preset is
+read from the checkpoint (its training config) unless ``model_from_checkpoint=false``; run ``k``
+of a scenario uses seed ``(seed, k)`` for its drop or jitter, so reruns are reproducible; a run
+cut by ``max_actions`` counts as not completed; a run ends (not completed) when an object leaves
+the workspace, since it can then no longer be cleared.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 import os
@@ -184,8 +189,12 @@ def _evaluate_scenario(cfg: DictConfig, cell: Workcell, sc: Any, name: str, poli
     """``cfg.runs`` runs of one scenario; Q-map PNGs and the video come from run 0."""
     results, frames = [], []
     bar = _progress(cfg, int(cfg.runs), name)
+    base_case = list(cell.testcase) if cell.testcase is not None else None
     for run in range(int(cfg.runs)):
         cell.rng = np.random.default_rng([int(cfg.seed), run])
+        if base_case is not None:
+            cell.testcase = jittered(base_case, cell.rng, float(cfg.testcase_jitter_position),
+                                     float(cfg.testcase_jitter_yaw))
         cell.reset()
         record = run == 0 and (int(cfg.qmap_pngs) > 0 or bool(cfg.video))
         saved = 0
@@ -218,6 +227,23 @@ def _evaluate_scenario(cfg: DictConfig, cell: Workcell, sc: Any, name: str, poli
     if frames:
         write_mp4(os.path.join(out_dir, "video", f"{safe_name(name)}.mp4"), frames)
     return results
+
+
+def jittered(specs: list, rng: np.random.Generator, position: float, yaw: float) -> list:
+    """The test case with every object moved by U(-position, position) m in x and y and turned by
+    U(-yaw, yaw) rad about the vertical: the variation between runs that a deterministic
+    simulator does not have by itself."""
+    if position <= 0 and yaw <= 0:
+        return list(specs)
+    out = []
+    for s in specs:
+        dx, dy = rng.uniform(-position, position, 2) if position > 0 else (0.0, 0.0)
+        dyaw = float(rng.uniform(-yaw, yaw)) if yaw > 0 else 0.0
+        x, y, z = s.position
+        rx, ry, rz = s.euler
+        out.append(dataclasses.replace(s, position=(x + float(dx), y + float(dy), z),
+                                       euler=(rx, ry, rz + dyaw)))
+    return out
 
 
 def _progress(cfg: DictConfig, total: int, name: str):

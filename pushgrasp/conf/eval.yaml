@@ -18,6 +18,8 @@ runs: 30
 seed: 0
 max_failures: 10
 max_actions: 100
+testcase_jitter_position: 0.001   # m: each run moves every test-case object by up to this in x, y
+testcase_jitter_yaw: 0.0175       # rad (1 degree): ... and turns it by up to this (seeded per run)
 model_from_checkpoint: true
 qmap_pngs: 2
 video: false
