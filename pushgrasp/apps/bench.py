@@ -1,7 +1,7 @@
 """``pushgrasp-bench``: run the sub-benchmarks of the modules, print one table, write JSON.
 
     pushgrasp-bench                     # suite=all
-    pushgrasp-bench suite=kinematics    # kinematics | sim | perception | learning | real | all
+    pushgrasp-bench suite=kinematics    # kinematics|sim|control|perception|learning|real|all
     pushgrasp-bench quick=true          # fewer repetitions (smoke run)
 
 Every performance figure in the README comes from this one command.
@@ -28,6 +28,7 @@ register()
 SUITES = {
     "kinematics": "pushgrasp.kinematics.bench",
     "sim": "pushgrasp.hal.sim.bench",
+    "control": "pushgrasp.control.bench",
     "perception": "pushgrasp.perception.bench",
     "learning": "pushgrasp.learning.bench",
     "real": "pushgrasp.hal.real.bench",

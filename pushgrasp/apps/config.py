@@ -143,7 +143,7 @@ class DemoAppConfig:
 class BenchAppConfig:
     """``pushgrasp-bench`` (``conf/bench.yaml``)."""
 
-    suite: str = "all"  # kinematics | sim | perception | learning | real | all
+    suite: str = "all"  # kinematics | sim | control | perception | learning | real | all
     quick: bool = False  # fewer repetitions, for a smoke run
     output: str = "bench.json"
 
