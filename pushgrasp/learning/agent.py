@@ -77,8 +77,12 @@ def resolve_precision(name: str, device: torch.device) -> torch.dtype | None:
     return torch.bfloat16 if cpu_has_native_bf16() else None
 
 
-def resolve_channels_last(name: str) -> bool:
-    return name != "off"
+def resolve_channels_last(name: str, device: torch.device) -> bool:
+    """``auto`` -> channels-last on CUDA only: on this CPU the per-image BN (group norm) runs
+    single-threaded in channels-last and makes selection 2-5x and updates up to 30x slower."""
+    if name == "auto":
+        return device.type == "cuda"
+    return name == "on"
 
 
 def reward(primitive: str, executed: bool, grasp_success: bool, change_detected: bool,
@@ -141,7 +145,7 @@ class Agent:
         self.online = PushGraspNet(model, heightmap_size, pad_color.tolist(), pad_depth)
         torch.random.set_rng_state(gen_state)
         self.online.to(self.device)
-        self.online.set_channels_last(resolve_channels_last(model.channels_last))
+        self.online.set_channels_last(resolve_channels_last(model.channels_last, self.device))
         self.target = copy.deepcopy(self.online)
         self.target.requires_grad_(False)
         self.target.eval()

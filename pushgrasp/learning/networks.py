@@ -65,14 +65,13 @@ class PerImageBatchNorm2d(nn.BatchNorm2d):
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if x.dtype in (torch.bfloat16, torch.float16):  # normalise in fp32: x - mean cancels
-            return self._normalise(x.float()).to(x.dtype)
-        return self._normalise(x)
-
-    def _normalise(self, x: torch.Tensor) -> torch.Tensor:
-        var, mean = torch.var_mean(x, dim=(2, 3), keepdim=True, correction=0)
-        scale = torch.rsqrt(var + self.eps) * self.weight.view(1, -1, 1, 1)
-        return x * scale + (self.bias.view(1, -1, 1, 1) - mean * scale)
+        # group norm with one group per channel = per-image, per-channel statistics (a fused
+        # kernel, several times faster than composing var_mean); in fp32 under autocast, where
+        # x - mean would cancel in bf16
+        if x.dtype in (torch.bfloat16, torch.float16):
+            return F.group_norm(x.float(), self.num_features, self.weight, self.bias,
+                                self.eps).to(x.dtype)
+        return F.group_norm(x, self.num_features, self.weight, self.bias, self.eps)
 
 
 def _use_per_image_bn(module: nn.Module) -> nn.Module:
@@ -246,6 +245,7 @@ class PrimitiveQNet(nn.Module):
         pad = torch.tensor([*pad_color, pad_depth], dtype=torch.float32).view(1, 4, 1, 1)
         self.register_buffer("pad", pad, persistent=False)
         self.channels_last = False
+        self._grids: dict[tuple[str, str], torch.Tensor] = {}
 
     # -- geometry ---------------------------------------------------------------------------
     @property
@@ -264,12 +264,30 @@ class PrimitiveQNet(nn.Module):
         x = x - self.pad
         if x.shape[0] == 1 and b > 1:
             x = x.expand(b, -1, -1, -1)
-        rot = rotation_matrices(self.angles(rotations).to(x.device))
-        theta = torch.cat([rot * (self.side / self.size), torch.zeros(b, 2, 1, device=x.device)],
-                          dim=2)
-        grid = F.affine_grid(theta, [b, 4, self.canvas, self.canvas], align_corners=False)
+        grid = self._grid("in", rotations, x.device)
         return F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros",
                              align_corners=False) + self.pad
+
+    def _grid(self, kind: str, rotations: torch.Tensor, device: torch.device) -> torch.Tensor:
+        """Sampling grids of ``rotate_in`` / ``rotate_out``; those of all rotations are cached."""
+        full = rotations.shape[0] == self.cfg.num_rotations and bool(
+            (rotations.cpu() == torch.arange(self.cfg.num_rotations)).all())
+        key = (kind, str(device))
+        if full and key in self._grids:
+            return self._grids[key]
+        b = rotations.shape[0]
+        if kind == "in":
+            rot = rotation_matrices(self.angles(rotations).to(device))
+            theta = torch.cat([rot * (self.side / self.size), torch.zeros(b, 2, 1, device=device)],
+                              dim=2)
+            grid = F.affine_grid(theta, [b, 4, self.canvas, self.canvas], align_corners=False)
+        else:
+            n = self.size // OUT_POOL
+            grid = F.affine_grid(self._out_theta(rotations, device), [b, 1, n, n],
+                                 align_corners=False)
+        if full:
+            self._grids[key] = grid
+        return grid
 
     def _out_theta(self, rotations: torch.Tensor, device: torch.device) -> torch.Tensor:
         """Affine maps from heightmap coordinates to the trunk output grid, per rotation."""
@@ -285,10 +303,7 @@ class PrimitiveQNet(nn.Module):
         (still finer than the trunk grid), then upsampled bilinearly (separable, cheap): VPG's
         order (turn back, then upsample), at a fraction of a full-resolution ``grid_sample``.
         """
-        b = rotations.shape[0]
-        n = self.size // OUT_POOL
-        grid = F.affine_grid(self._out_theta(rotations, q.device), [b, 1, n, n],
-                             align_corners=False)
+        grid = self._grid("out", rotations, q.device)
         coarse = F.grid_sample(q, grid, mode="bilinear", padding_mode="border",
                                align_corners=False)
         return F.interpolate(coarse, size=(self.size, self.size), mode="bilinear",

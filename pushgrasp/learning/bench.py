@@ -1,0 +1,266 @@
+"""``pushgrasp-bench suite=learning``: the learner's speed and memory against issue 5's targets.
+
+Rows (both presets, 224 x 224 heightmaps, 36 rotations, both networks):
+
+- action selection (online forward of both nets + argmax, eq. 40) in fp32, fp32 channels-last
+  and bf16 autocast channels-last; the target applies to the configuration ``auto`` picks;
+- one training update (forward/backward of the executed rotations only, for 1 new + 1 replayed
+  transition, one of them a grasp trained at theta and theta + 180 deg, then an SGD step), and
+  the label's future term (one target-network forward over s', eq. 34), reported apart;
+- the VPG-style baseline (batch 1, fp32, a Python loop over the 36 rotations) beside ours as a
+  ratio. For the paper preset the baseline is VPG's own layout (heightmap upscaled 2x and padded
+  to 640 x 640, four DenseNet-121 at stride 32), timed on ``vpg_rotations`` rotations and
+  extrapolated to 36 (labelled so); for the light preset it is the light network looped;
+- peak memory (RSS) of a training process holding 3,000 transitions in replay that runs
+  iterations and writes a checkpoint (a fresh subprocess, so nothing else is counted).
+
+``quick=true`` times each figure once (after one warm-up for the cheap ones), skips the paper
+preset's fp32/bf16 variants and its memory run, and extrapolates VPG from one rotation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from pushgrasp.benchmark import Measurement, at_most, seconds_per_call
+from pushgrasp.learning.agent import Agent, resolve_channels_last, resolve_precision
+from pushgrasp.learning.config import (
+    AgentConfig,
+    LearningConfig,
+    ModelConfig,
+    ReplayConfig,
+    TrainerConfig,
+    light_model,
+)
+from pushgrasp.learning.synthetic import SyntheticWorkcell
+
+SUITE = "learning"
+TARGETS = {"paper": (3.0, 3.0), "light": (0.3, 0.3)}  # (selection s, update s)
+MEMORY_LIMIT_GIB = 4.0
+
+
+def presets() -> dict[str, ModelConfig]:
+    return {"paper": ModelConfig(), "light": light_model()}
+
+
+def _scene(seed: int = 0):
+    return SyntheticWorkcell(size=224, n_objects=10, seed=seed).observe()
+
+
+def _variant(cfg: ModelConfig, precision: str, channels_last: str) -> ModelConfig:
+    return dataclasses.replace(cfg, precision=precision, channels_last=channels_last)
+
+
+def _time(fn, quick: bool, slow: bool) -> float:
+    if quick or slow:
+        return seconds_per_call(fn, repeat=1 if quick else 2, warmup=0 if slow else 1)
+    return seconds_per_call(fn, repeat=5, warmup=1)
+
+
+def selection_seconds(cfg: ModelConfig, quick: bool, slow: bool) -> float:
+    agent = Agent(cfg, AgentConfig())
+    hm = _scene()
+    rng = np.random.default_rng(0)
+    return _time(lambda: agent.select(hm.color, hm.height, 0, rng, explore=False), quick, slow)
+
+
+def update_seconds(cfg: ModelConfig, quick: bool) -> tuple[float, float]:
+    """(one SGD update on 1 new + 1 replayed transition, one label's target forward)."""
+    agent = Agent(cfg, AgentConfig())
+    a, b = _scene(0), _scene(1)
+    colors, heights = np.stack([a.color, b.color]), np.stack([a.height, b.height])
+    args = (colors, heights, [1, 0], [4, 30], [100, 50], [120, 60], [1.0, 0.25])
+    t_update = seconds_per_call(lambda: agent.learn(*args), repeat=1 if quick else 3, warmup=1)
+    t_label = seconds_per_call(lambda: agent.next_values(b.color, b.height), repeat=1, warmup=0)
+    return t_update, t_label
+
+
+class _VPGNet(nn.Module):
+    """VPG's layout: one primitive's colour and depth DenseNet-121 (stride 32) and its head."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        import torchvision
+
+        self.color = torchvision.models.densenet121(weights=None).features
+        self.depth = torchvision.models.densenet121(weights=None).features
+        self.head = nn.Sequential(nn.BatchNorm2d(2048), nn.ReLU(), nn.Conv2d(2048, 64, 1),
+                                  nn.BatchNorm2d(64), nn.ReLU(), nn.Conv2d(64, 1, 1))
+
+    def forward(self, color: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+        return self.head(torch.cat([self.color(color), self.depth(depth)], 1))
+
+
+def _vpg_rotation(nets: list[_VPGNet], x: torch.Tensor, r: int) -> list[torch.Tensor]:
+    """One rotation of VPG's loop: rotate the 640 x 640 input, four trunks, rotate back, 16x up."""
+    th = torch.tensor(r * 2 * np.pi / 36)
+    c, s = torch.cos(th), torch.sin(th)
+    m = torch.stack([torch.stack([c, -s, torch.zeros(())]), torch.stack([s, c, torch.zeros(())])])
+    grid = F.affine_grid(m[None], list(x.shape), align_corners=False)
+    xr = F.grid_sample(x, grid, align_corners=False)
+    out = []
+    for net in nets:
+        q = net(xr[:, :3], xr[:, 3:4].expand(-1, 3, -1, -1))
+        grid_b = F.affine_grid(torch.cat([m[:, :2].T, m[:, 2:]], 1)[None], list(q.shape),
+                               align_corners=False)
+        out.append(F.interpolate(F.grid_sample(q, grid_b, align_corners=False), scale_factor=16,
+                                 mode="bilinear", align_corners=False))
+    return out
+
+
+def vpg_paper_seconds(rotations: int) -> float:
+    """VPG's loop (batch 1, fp32) timed on ``rotations`` rotations, extrapolated to 36."""
+    torch.manual_seed(0)
+    nets = [_VPGNet().eval(), _VPGNet().eval()]
+    x = torch.zeros(1, 4, 640, 640)
+    x[:, :, 96:544, 96:544] = torch.randn(1, 4, 448, 448)  # 2x-upscaled heightmap, padded
+    with torch.no_grad():
+        t0 = time.perf_counter()
+        for r in range(rotations):
+            _vpg_rotation(nets, x, r)
+        return (time.perf_counter() - t0) / rotations * 36
+
+
+def vpg_light_seconds(cfg: ModelConfig, quick: bool) -> float:
+    """Our light network, but at batch 1 in a Python loop over the 36 rotations (fp32)."""
+    agent = Agent(_variant(cfg, "fp32", "off"), AgentConfig())
+    hm = _scene()
+    x = agent.inputs(hm.color, hm.height)
+
+    def loop() -> None:
+        with torch.no_grad():
+            for net in (agent.online.push, agent.online.grasp):
+                for r in range(36):
+                    net(x, torch.tensor([r]))
+
+    return seconds_per_call(loop, repeat=1 if quick else 3, warmup=1)
+
+
+def memory_run(preset: str, transitions: int, iterations: int) -> dict:
+    """Fill replay with ``transitions`` chained synthetic transitions, train ``iterations``
+    iterations, write a checkpoint; report peak RSS. Run in a fresh process (see ``run``)."""
+    import resource
+
+    cfg = presets()[preset]
+    with tempfile.TemporaryDirectory() as d:
+        lc = LearningConfig(model=cfg, replay=ReplayConfig(capacity=10000),
+                            trainer=TrainerConfig(iterations=transitions + iterations, run_dir=d,
+                                                  checkpoint_every=10**9))
+        wc = SyntheticWorkcell(size=224, n_objects=10, seed=0)
+        trainer = Trainer_(lc, wc)
+        rng = np.random.default_rng(0)
+        s = wc.observe()
+        from pushgrasp.workcell import Action
+
+        for _ in range(transitions):
+            a = Action(str(rng.choice(["push", "grasp"])), int(rng.integers(36)),
+                       int(rng.integers(224)), int(rng.integers(224)), 0.0)
+            out = wc.execute(a, s)
+            s2 = wc.observe()
+            reset = wc.needs_reset() is not None
+            trainer.replay.add(s.color, s.height, a.primitive, a.rotation, a.row, a.col,
+                               float(out.grasp_success), s2.color, s2.height, reset)
+            if reset:
+                wc.reset()
+                s2 = wc.observe()
+            s = s2
+        trainer.iteration = transitions
+        t0 = time.perf_counter()
+        for _ in range(iterations):
+            trainer.step()
+        t_iter = (time.perf_counter() - t0) / max(iterations, 1)
+        trainer.checkpoint()
+        size = os.path.getsize(trainer.checkpoint_path)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return {"rss_bytes": rss, "replay": len(trainer.replay), "iteration_s": t_iter,
+            "checkpoint_bytes": size}
+
+
+def Trainer_(lc, wc):  # noqa: N802 - imported late: trainer imports perception
+    from pushgrasp.learning.trainer import Trainer
+
+    return Trainer(lc, wc)
+
+
+def _memory_subprocess(preset: str, transitions: int, iterations: int) -> dict:
+    code = (f"import json; from pushgrasp.learning.bench import memory_run; "
+            f"print('RESULT', json.dumps(memory_run({preset!r}, {transitions}, {iterations})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=1800)
+    for line in out.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[len("RESULT "):])
+    raise RuntimeError(f"memory run failed: {out.stderr[-2000:]}")
+
+
+def run(quick: bool = False) -> list[Measurement]:
+    rows: list[Measurement] = []
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    contention = f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}"
+    for name, cfg in presets().items():
+        sel_target, upd_target = TARGETS[name]
+        slow = name == "paper" and device.type == "cpu"
+        auto_prec = "bf16" if resolve_precision(cfg.precision, device) else "fp32"
+        auto_cl = "on" if resolve_channels_last(cfg.channels_last, device) else "off"
+        variants = [(auto_prec, auto_cl)]
+        if not (quick and slow):
+            for v in (("fp32", "off"), ("fp32", "on"), ("bf16", "off")):
+                if v not in variants:
+                    variants.append(v)
+        ours = None
+        for prec, cl in variants:
+            t = selection_seconds(_variant(cfg, prec, cl), quick, slow)
+            label = f"{name}: action selection ({prec}, channels-last {cl})"
+            if (prec, cl) == (auto_prec, auto_cl):
+                ours = t
+                rows.append(at_most(SUITE, label + " [auto]", t, "s", sel_target, contention))
+            else:
+                rows.append(Measurement(SUITE, label, t, "s"))
+        t_upd, t_label = update_seconds(cfg, quick)
+        rows.append(at_most(SUITE, f"{name}: one training update ({auto_prec})", t_upd, "s",
+                            upd_target, "1 new + 1 replayed transition, executed rotations only"))
+        rows.append(Measurement(SUITE, f"{name}: label future term (target forward on s')",
+                                t_label, "s", note="once per new transition; replayed labels "
+                                "are cached until the next target sync"))
+        if name == "paper":
+            k = 1 if quick else 2
+            vpg = vpg_paper_seconds(k)
+            note = f"VPG layout (640x640, 4 DenseNet-121), {k} rotation(s) timed x 36/{k}"
+        else:
+            vpg = vpg_light_seconds(cfg, quick)
+            note = "light net at batch 1, Python loop over 36 rotations"
+        rows.append(Measurement(SUITE, f"{name}: VPG-style baseline selection (extrapolated)"
+                                if name == "paper" else f"{name}: VPG-style baseline selection",
+                                vpg, "s", note=note))
+        if ours:
+            rows.append(Measurement(SUITE, f"{name}: speed-up over VPG-style baseline",
+                                    vpg / ours, "x"))
+        if not (quick and slow):
+            iters = 1 if slow else 3
+            mem = _memory_subprocess(name, 3000, iters)
+            gib = mem["rss_bytes"] / 2**30
+            rows.append(at_most(SUITE, f"{name}: peak RSS, 3000 transitions in replay", gib,
+                                "GiB", MEMORY_LIMIT_GIB,
+                                f"{iters} iteration(s) + checkpoint of "
+                                f"{mem['checkpoint_bytes'] / 2**20:.0f} MiB"))
+            rows.append(Measurement(SUITE, f"{name}: one training iteration (synthetic cell)",
+                                    mem["iteration_s"], "s", note="selection + labels + update, "
+                                    "synthetic workcell"))
+    return rows
+
+
+if __name__ == "__main__":
+    from pushgrasp.apps.bench import format_table
+
+    print(format_table(run(quick="--quick" in sys.argv)))
