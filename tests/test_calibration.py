@@ -145,7 +145,7 @@ def test_pose_file_round_trip_and_atomic_write(tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(cal.json, "dump", boom)
+    monkeypatch.setattr(json, "dump", boom)
     with pytest.raises(OSError):
         write_camera_pose(str(path), CalibrationResult(np.eye(4), 1.0, res.residuals, res.inliers))
     assert path.read_text() == before

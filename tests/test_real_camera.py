@@ -44,13 +44,13 @@ def test_frames_to_rgbd_scales_depth_and_marks_unknown():
 def test_camera_pose_file_formats_and_errors(tmp_path):
     txt = tmp_path / "camera_pose.txt"
     np.savetxt(txt, POSE)
-    np.testing.assert_allclose(cam.load_camera_pose(str(txt)), POSE)
+    np.testing.assert_allclose(cam.load_camera_pose(str(txt))[0], POSE)
     npy = tmp_path / "pose.npy"
     np.save(npy, POSE)
-    np.testing.assert_allclose(cam.load_camera_pose(str(npy)), POSE)
+    np.testing.assert_allclose(cam.load_camera_pose(str(npy))[0], POSE)
     js = tmp_path / "pose.json"
     js.write_text(json.dumps({"T_base_cam": POSE.tolist()}))
-    np.testing.assert_allclose(cam.load_camera_pose(str(js)), POSE)
+    np.testing.assert_allclose(cam.load_camera_pose(str(js))[0], POSE)
     with pytest.raises(FileNotFoundError, match="pushgrasp-calibrate"):
         cam.load_camera_pose(str(tmp_path / "missing.txt"))
     bad = tmp_path / "bad.txt"

@@ -31,6 +31,7 @@ from pushgrasp.perception.calibration import (
     CalibrationError,
     CalibrationRun,
     calibrate,
+    load_camera_pose,
     target_transform,
     write_camera_pose,
 )
@@ -79,13 +80,13 @@ def build_calibration_world(cfg: DictConfig, calib: CalibrationConfig | None = N
         )
         return SimWorld(robot, seed=int(cfg.seed), spec_hook=checkerboard_hook(board))
     from pushgrasp.hal.real import RealCell
-    from pushgrasp.hal.real.camera import RealSenseCamera, load_camera_pose
+    from pushgrasp.hal.real.camera import RealSenseCamera
 
     cell = RealCell(robot)
     # Measure in the camera's own frame: never depend on (or apply) an old pose file. Its pose,
     # where one exists, only serves to aim the board when initial_position is not given.
     try:
-        previous = load_camera_pose(robot.camera.pose_file)
+        previous, _ = load_camera_pose(robot.camera.pose_file)
     except (FileNotFoundError, ValueError):
         previous = None
     cell.camera = RealSenseCamera(robot.camera, T_base_cam=np.eye(4) if previous is None

@@ -31,16 +31,14 @@ written to a temporary file and renamed over the old one, so the old file surviv
 from __future__ import annotations
 
 import datetime
-import json
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
+from pushgrasp.hal import camera_pose as hal_camera_pose
 from pushgrasp.hal.interfaces import CameraIntrinsics, RGBDFrame
 from pushgrasp.perception.config import (
     CalibrationConfig,
@@ -71,7 +69,7 @@ __all__ = [
     "POSE_FILE_FORMAT",
 ]
 
-POSE_FILE_FORMAT = "pushgrasp-camera-pose/1"
+POSE_FILE_FORMAT = hal_camera_pose.POSE_FILE_FORMAT
 
 
 class CalibrationError(RuntimeError):
@@ -478,14 +476,10 @@ def calibrate(
 
 def write_camera_pose(path: str, result: CalibrationResult, intrinsics: CameraIntrinsics | None
                       = None, extra: dict | None = None) -> str:
-    """Write the pose file atomically (temporary file in the same folder, then rename)."""
-    T = check_pose(result.T_base_cam, "calibrated T_base_cam")
+    """Write the pose file (``hal.camera_pose`` format) atomically, with the residuals."""
     if not (math.isfinite(result.depth_scale) and result.depth_scale > 0):
         raise CalibrationError(f"refusing to write a depth scale of {result.depth_scale}")
     payload = {
-        "format": POSE_FILE_FORMAT,
-        "T_base_cam": T.tolist(),
-        "depth_scale": float(result.depth_scale),
         "rms_residual_m": result.rms,
         "n_inliers": int(result.inliers.sum()),
         "n_measured": int(len(result.residuals)),
@@ -496,39 +490,8 @@ def write_camera_pose(path: str, result: CalibrationResult, intrinsics: CameraIn
         payload["intrinsics"] = {k: getattr(intrinsics, k)
                                  for k in ("width", "height", "fx", "fy", "cx", "cy")}
     payload.update(extra or {})
-    path = os.path.abspath(path)
-    directory = os.path.dirname(path)
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".camera_pose.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(payload, f, indent=2)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    T = check_pose(result.T_base_cam, "calibrated T_base_cam")
+    return hal_camera_pose.write_camera_pose(path, T, result.depth_scale, payload)
 
 
-def load_camera_pose(path: str) -> tuple[np.ndarray, float]:
-    """(T_base_cam, depth_scale) from a pose file written by ``write_camera_pose``."""
-    try:
-        with open(path) as f:
-            payload = json.load(f)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"camera pose file {path!r} does not exist: run "
-                                f"pushgrasp-calibrate, or point camera.pose_file at it") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"camera pose file {path!r} is not valid JSON ({exc}); rerun "
-                         f"pushgrasp-calibrate") from None
-    if not isinstance(payload, dict) or "T_base_cam" not in payload:
-        raise ValueError(f"camera pose file {path!r} has no T_base_cam; rerun pushgrasp-calibrate")
-    T = check_pose(np.asarray(payload["T_base_cam"], dtype=float), f"{path}: T_base_cam")
-    scale = float(payload.get("depth_scale", 1.0))
-    if not (math.isfinite(scale) and scale > 0):
-        raise ValueError(f"camera pose file {path!r}: depth_scale must be > 0, got {scale}")
-    return T, scale
+load_camera_pose = hal_camera_pose.load_camera_pose

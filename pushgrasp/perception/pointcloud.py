@@ -16,24 +16,13 @@ from functools import lru_cache
 
 import numpy as np
 
+from pushgrasp.hal.camera_pose import check_rigid
 from pushgrasp.hal.interfaces import CameraIntrinsics
 
 __all__ = ["backproject", "camera_rays", "base_rays", "project", "check_pose"]
 
 
-def check_pose(T: np.ndarray, name: str = "T_base_cam") -> np.ndarray:
-    """Return ``T`` as a float64 4x4 rigid transform, or raise naming what is wrong with it."""
-    T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4):
-        raise ValueError(f"{name} must be a 4x4 homogeneous matrix, got shape {T.shape}")
-    if not np.all(np.isfinite(T)):
-        raise ValueError(f"{name} contains NaN or inf: {T.tolist()}")
-    R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-        raise ValueError(f"{name} rotation block is not a proper rotation (R^T R != I or det < 0)")
-    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
-        raise ValueError(f"{name} last row must be [0, 0, 0, 1], got {T[3].tolist()}")
-    return T
+check_pose = check_rigid  # one validation of T_base_cam for every room
 
 
 @lru_cache(maxsize=8)

@@ -67,7 +67,7 @@ camera:
   width: 640
   height: 480
   fps: 30
-  pose_file: camera_pose.txt   # T_base_cam from pushgrasp-calibrate
+  pose_file: camera_pose.json  # T_base_cam + depth_scale from pushgrasp-calibrate
   warmup_frames: 30
   timeout_ms: 2000
   max_depth: 2.0          # m; farther readings become 0 (unknown)

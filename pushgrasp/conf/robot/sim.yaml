@@ -48,6 +48,7 @@ camera:
   depth_min: 0.105          # m
   shadows: false
   offscreen_samples: 0
+  pose_file: null           # pose file from pushgrasp-calibrate; null = the true camera pose
 scene:
   table_size: [1.4, 1.2]    # m (x, y), top at z = 0
   table_center: [-0.45, 0.0]

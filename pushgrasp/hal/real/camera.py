@@ -8,9 +8,10 @@ from the device's depth sensor. The first ``warmup_frames`` frames are dropped s
 settles. Depth readings of 0 (no return) or beyond ``max_depth`` become 0 ("unknown", as
 ``RGBDFrame`` documents).
 
-The camera pose ``T_base_cam`` comes from ``camera.pose_file``, written by
-``pushgrasp-calibrate``: a 4x4 matrix as text (whitespace separated, VPG's ``camera_pose.txt``
-format), ``.npy``, or ``.json`` (``{"T_base_cam": [[...], ...]}`` or a bare 4x4 list).
+The camera pose ``T_base_cam`` and a depth correction factor come from ``camera.pose_file``,
+written by ``pushgrasp-calibrate`` and read by :func:`pushgrasp.hal.camera_pose.load_camera_pose`
+(its JSON, ``.npy``, or VPG's 4x4 ``camera_pose.txt``); depth in metres is the device's units
+times its depth scale times the file's ``depth_scale``.
 The D435's colour stream is treated as undistorted (its Brown-Conrady coefficients are zero on
 the stock firmware); intrinsics are the device's ``fx, fy, ppx, ppy``.
 """
@@ -18,13 +19,12 @@ the stock firmware); intrinsics are the device's ``fx, fy, ppx, ppy``.
 from __future__ import annotations
 
 import importlib
-import json
-import os
 import time
 from types import ModuleType
 
 import numpy as np
 
+from pushgrasp.hal.camera_pose import load_camera_pose
 from pushgrasp.hal.interfaces import (
     Camera,
     CameraIntrinsics,
@@ -49,37 +49,6 @@ def import_realsense() -> ModuleType:
         ) from None
 
 
-def load_camera_pose(path: str) -> np.ndarray:
-    """Read ``T_base_cam`` (4x4) from ``path``; raises ``ValueError``/``FileNotFoundError``
-    naming the file and the fix."""
-    if not os.path.exists(path):
-        raise FileNotFoundError(
-            f"camera pose file {path!r} not found: run pushgrasp-calibrate, or set "
-            "robot.camera.pose_file")
-    try:
-        if path.endswith(".npy"):
-            T = np.load(path)
-        elif path.endswith(".json"):
-            with open(path) as f:
-                data = json.load(f)
-            T = np.asarray(data["T_base_cam"] if isinstance(data, dict) else data, dtype=float)
-        else:
-            T = np.loadtxt(path, dtype=np.float64)
-    except (ValueError, KeyError, OSError) as exc:
-        raise ValueError(f"camera pose file {path!r} is not a 4x4 matrix: {exc}") from None
-    T = np.asarray(T, dtype=np.float64)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise ValueError(f"camera pose file {path!r} must hold a finite 4x4 matrix, got shape "
-                         f"{T.shape}")
-    R = T[:3, :3]
-    if not (np.allclose(R @ R.T, np.eye(3), atol=1e-4) and np.isclose(np.linalg.det(R), 1.0,
-                                                                       atol=1e-4)
-            and np.allclose(T[3], [0, 0, 0, 1])):
-        raise ValueError(f"camera pose file {path!r} is not a rigid transform (rotation not "
-                         "orthonormal or last row not [0 0 0 1]); recalibrate")
-    return T
-
-
 def frames_to_rgbd(color: np.ndarray, depth_raw: np.ndarray, depth_scale: float,
                    intrinsics: CameraIntrinsics, T_base_cam: np.ndarray, timestamp: float = 0.0,
                    max_depth: float = float("inf"), meta: dict | None = None) -> RGBDFrame:
@@ -101,7 +70,8 @@ def frames_to_rgbd(color: np.ndarray, depth_raw: np.ndarray, depth_scale: float,
 class RealSenseCamera(Camera):
     """D435 through pyrealsense2 (see module docstring).
 
-    ``T_base_cam`` overrides ``cfg.pose_file`` (e.g. while calibrating: identity).
+    ``T_base_cam`` overrides ``cfg.pose_file`` (e.g. while calibrating: identity), and then
+    no depth correction is applied.
     """
 
     def __init__(self, cfg: CameraConfig | None = None, T_base_cam: np.ndarray | None = None,
@@ -112,7 +82,8 @@ class RealSenseCamera(Camera):
         self._pipeline = None
         self._align = None
         self._intrinsics: CameraIntrinsics | None = None
-        self.depth_scale: float | None = None
+        self.depth_scale: float | None = None  # m per device unit, read from the device
+        self.depth_correction = 1.0  # the pose file's depth_scale
         self.serial: str | None = None
 
     def connect(self) -> None:
@@ -120,8 +91,7 @@ class RealSenseCamera(Camera):
             return
         rs = self._rs or import_realsense()
         c = self.cfg
-        if self._T is None:
-            self._T = load_camera_pose(c.pose_file)
+        self._load_pose()
         devices = list(rs.context().query_devices())
         serials = [d.get_info(rs.camera_info.serial_number) for d in devices]
         if not serials:
@@ -176,10 +146,13 @@ class RealSenseCamera(Camera):
                                "connect() first")
         return self._intrinsics
 
+    def _load_pose(self) -> None:
+        if self._T is None:
+            self._T, self.depth_correction = load_camera_pose(self.cfg.pose_file)
+
     @property
     def pose(self) -> np.ndarray:
-        if self._T is None:
-            self._T = load_camera_pose(self.cfg.pose_file)
+        self._load_pose()
         return self._T.copy()
 
     def _wait(self):
@@ -198,7 +171,8 @@ class RealSenseCamera(Camera):
             raise HardwareTimeout("RealSense: incomplete frame set (no depth or colour)")
         return frames_to_rgbd(
             np.asanyarray(color.get_data()), np.asanyarray(depth.get_data()),
-            self.depth_scale, self.intrinsics, self._T, timestamp=time.time(),
+            self.depth_scale * self.depth_correction, self.intrinsics, self._T,
+            timestamp=time.time(),
             max_depth=self.cfg.max_depth,
             meta={"serial": self.serial, "frame_number": int(color.get_frame_number())},
         )

@@ -98,7 +98,7 @@ class CameraConfig:
     width: int = 640
     height: int = 480
     fps: int = 30
-    pose_file: str = "camera_pose.txt"  # T_base_cam written by pushgrasp-calibrate
+    pose_file: str = "camera_pose.json"  # T_base_cam + depth_scale from pushgrasp-calibrate
     warmup_frames: int = 30  # frames dropped after start so auto-exposure settles
     timeout_ms: int = 2000  # wait for one frame
     max_depth: float = 2.0  # m; farther depth readings become 0 (unknown)

@@ -75,6 +75,9 @@ class CameraConfig:
     depth_min: float = 0.105  # m, closer returns are reported as 0 (unknown), like the D435's minz
     shadows: bool = False  # 20x slower on a software renderer, no effect on depth
     offscreen_samples: int = 0  # multisampling; 0 keeps a frame well under 40 ms on llvmpipe
+    # A pushgrasp-calibrate pose file: when set, the camera reports its pose and depth scale
+    # (hal.camera_pose) instead of the true ones, as a calibrated real camera does.
+    pose_file: str | None = None
 
 
 @dataclass

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from pushgrasp.hal.camera_pose import load_camera_pose
 from pushgrasp.hal.interfaces import (
     Arm,
     Camera,
@@ -338,6 +339,8 @@ class SimCamera(_SimDevice, Camera):
         )
         self._renderer: mujoco.Renderer | None = None
         self._renderer_model: mujoco.MjModel | None = None
+        # camera.pose_file: the calibrated pose and depth scale reported instead of the truth
+        self._calibrated = None if c.pose_file is None else load_camera_pose(c.pose_file)
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
@@ -345,7 +348,15 @@ class SimCamera(_SimDevice, Camera):
 
     @property
     def pose(self) -> np.ndarray:
-        """T_base_cam of the OpenCV camera frame (x right, y down, z forward)."""
+        """T_base_cam of the OpenCV camera frame (x right, y down, z forward): the calibrated
+        one when ``camera.pose_file`` is set, else the true one."""
+        if self._calibrated is not None:
+            return self._calibrated[0].copy()
+        return self.true_pose
+
+    @property
+    def true_pose(self) -> np.ndarray:
+        """The camera's true T_base_cam in the simulation."""
         w = self._world
         w.sync()
         T = np.eye(4)
@@ -381,6 +392,8 @@ class SimCamera(_SimDevice, Camera):
             valid = depth > 0
             noise = self._rng.normal(0.0, c.depth_noise_std, size=depth.shape).astype(np.float32)
             depth[valid] += noise[valid]
+        if self._calibrated is not None:
+            depth *= np.float32(self._calibrated[1])
         return RGBDFrame(color=color, depth=depth, intrinsics=self._intrinsics,
                          T_base_cam=self.pose, timestamp=float(w.data.time),
                          meta={"source": "mujoco", "camera": CAMERA_NAME})
