@@ -38,10 +38,8 @@ Choices made where the issue is silent:
 
 from __future__ import annotations
 
-import glob
 import os
 import re
-import sys
 from collections.abc import Callable
 from functools import lru_cache
 
@@ -49,6 +47,7 @@ import mujoco
 import numpy as np
 
 from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.kinematics.dynamics import ur5_urdf_path
 from pushgrasp.workspace import Workspace
 
 # Public names (other modules attach things to these bodies, e.g. a calibration target).
@@ -98,23 +97,12 @@ SpecHook = Callable[[mujoco.MjSpec], None]
 # --------------------------------------------------------------------------------------------
 
 
-def example_robot_data_dir() -> str:
-    """The ``share/example-robot-data`` folder of the cmeel wheel (it has no Python module)."""
-    for entry in sys.path:
-        hits = glob.glob(os.path.join(entry, "cmeel.prefix", "share", "example-robot-data"))
-        if hits:
-            return hits[0]
-    raise FileNotFoundError(
-        "example-robot-data not found on sys.path (looked for cmeel.prefix/share/"
-        "example-robot-data); install it with `pip install example-robot-data`"
-    )
-
-
 @lru_cache(maxsize=1)
 def _ur5_urdf() -> tuple[str, dict[str, bytes]]:
     """The UR5 URDF rewritten for MuJoCo, and its collision meshes as an assets dict."""
-    root = os.path.join(example_robot_data_dir(), "robots", "ur_description")
-    with open(os.path.join(root, "urdf", "ur5_robot.urdf")) as f:
+    urdf = ur5_urdf_path()  # the same file the Pinocchio dynamics model is built from
+    root = str(urdf.parents[1])
+    with open(urdf) as f:
         text = f.read()
     text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
     text = re.sub(r"<gazebo.*?</gazebo>", "", text, flags=re.S)
