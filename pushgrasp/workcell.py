@@ -140,7 +140,8 @@ class Workcell:
                  primitive_cfg: Any, cfg: WorkcellConfig | None = None, scene: Any = None,
                  testcase: Sequence[Any] | None = None, n_objects: int = 10, seed: int = 0,
                  heightmap_fn: Callable | None = None, push_fn: Callable | None = None,
-                 grasp_fn: Callable | None = None) -> None:
+                 grasp_fn: Callable | None = None,
+                 manual_reset: Callable[[str], Any] | None = None) -> None:
         self.arm, self.gripper, self.camera = arm, gripper, camera
         self.workspace = workspace
         self.primitive_cfg = primitive_cfg
@@ -155,6 +156,7 @@ class Workcell:
         self._heightmap_fn = heightmap_fn or _default_heightmaps
         self._push_fn = push_fn or _default_push
         self._grasp_fn = grasp_fn or _default_grasp
+        self._manual_reset = manual_reset  # real robot: ask the operator (e.g. ``input``)
         self._refused = _refusal_types()
         self._last: Heightmaps | None = None
         self._expected: int | None = None  # objects that should be in the workspace (sim)
@@ -260,11 +262,15 @@ class Workcell:
 
     def reset(self, n_objects: int | None = None) -> None:
         """Simulation: reload the test case, or drop ``n_objects`` (default ``self.n_objects``)
-        random training blocks. Real robot: open the gripper; the operator re-spreads objects."""
+        random training blocks. Real robot: open the gripper and wait for the operator to
+        re-spread the objects (``manual_reset(message)``, e.g. ``input``; None: do not wait)."""
         self._fault = None
         self._last = None
         if self.scene is None:
             self.gripper.open()
+            if self._manual_reset is not None:
+                self._manual_reset(f"[workcell] spread {int(n_objects or self.n_objects)} objects "
+                                   f"in the workspace, then press Enter ")
             return
         if self.testcase is not None:
             self.scene.place(self.testcase)

@@ -211,6 +211,10 @@ def test_real_robot_hardware_error_propagates_and_empty_from_heightmap():
     assert cell.needs_reset() is None
     cell.reset()
     assert "open" in cell.gripper.calls
+    asked = []
+    cell._manual_reset = asked.append
+    cell.reset(7)
+    assert len(asked) == 1 and "7 objects" in asked[0]
 
 
 def test_testcase_reset_reloads_the_case():

@@ -78,7 +78,8 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
     return Workcell(world.arm, world.gripper, world.camera, world.workspace, objs["primitives"],
                     objs["workcell"], scene=getattr(world, "scene", None), testcase=testcase,
                     n_objects=n_objects, seed=seed,
-                    heightmap_fn=functools.partial(heightmaps, fill=fill))
+                    heightmap_fn=functools.partial(heightmaps, fill=fill),
+                    manual_reset=input if robot_backend(cfg) == "real" else None)
 
 
 def load_scenario(name: str) -> ScenarioConfig:
