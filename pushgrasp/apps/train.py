@@ -115,12 +115,17 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None) -> str:
     run_dir = resolve_run_dir(cfg, hydra_dir)
     os.makedirs(run_dir, exist_ok=True)
     lc = learning_config(cfg, run_dir)
+    log = os.path.join(run_dir, f"log.{lc.trainer.log_format}")
+    if not cfg.resume and os.path.isfile(log) and os.path.getsize(log) > 0:
+        raise FileExistsError(f"{run_dir} already holds a training run; continue it with "
+                              f"resume=true run_dir={run_dir}, or choose another run_dir")
     scenario = to_objects(cfg, "scenario")["scenario"]
-    write_run_config(cfg, run_dir)
     perception = to_objects(cfg, "perception")["perception"]
     workcell = build_workcell(cfg, scenario, int(cfg.seed))
     workcell.connect()
+    # the trainer refuses a used run_dir without resume=true: only then write the config
     trainer = Trainer(lc, workcell, normalization=perception.normalize, change=perception.change)
+    write_run_config(cfg, run_dir)
     label = str(cfg.ablation.name)
     curves_png = os.path.join(run_dir, "learning_curves.png")
 
