@@ -1,4 +1,4 @@
-"""End to end in the simulation: train the light preset a few iterations, evaluate, check report.
+"""End to end in the simulation: train the light preset a few iterations, resume, evaluate.
 
 The report's numbers are recomputed here from the episode log by hand-written counting (not by
 ``learning.metrics``), and must agree with ``report.json`` and the ``report.md`` table.
@@ -70,6 +70,14 @@ def test_train_then_evaluate_challenging_case(tmp_path):
             *TINY_MODEL, "iterations=4", f"run_dir={train_dir}", "progress=false",
             "plot_every=2", "trainer.checkpoint_every=2", "replay.capacity=16"])
         run_train(tcfg)
+        first = read_log(os.path.join(train_dir, "log.jsonl"))
+        assert [r["iteration"] for r in first] == [0, 1, 2, 3]
+        with pytest.raises(FileExistsError, match="resume=true"):
+            run_train(tcfg)  # the same run_dir again without resume: refused, nothing written
+        resumed = compose("train", overrides=[
+            *TINY_MODEL, "iterations=6", f"run_dir={train_dir}", "progress=false",
+            "plot_every=2", "trainer.checkpoint_every=2", "replay.capacity=16", "resume=true"])
+        run_train(resumed)
         ecfg = compose("eval", overrides=[
             *TINY_MODEL, f"checkpoint={train_dir}", "scenarios=[challenging/00]", "runs=1",
             "max_actions=6", "qmap_pngs=2", f"output_dir={eval_dir}", "progress=false"])
@@ -80,7 +88,7 @@ def test_train_then_evaluate_challenging_case(tmp_path):
     logs = [f for f in os.listdir(train_dir) if f.endswith((".jsonl", ".csv"))]
     assert logs, os.listdir(train_dir)
     log_rows = read_log(os.path.join(train_dir, logs[0]))
-    assert len(log_rows) == 4
+    assert [r["iteration"] for r in log_rows] == list(range(6))  # resumed: no gap, no duplicate
     assert any(f.endswith(".pt") for _, _, fs in os.walk(train_dir) for f in fs)
     curves = cv2.imread(os.path.join(train_dir, "learning_curves.png"))
     assert curves is not None and curves.size > 0
