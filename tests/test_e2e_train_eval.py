@@ -82,6 +82,14 @@ def test_train_then_evaluate_challenging_case(tmp_path):
             *TINY_MODEL, f"checkpoint={train_dir}", "scenarios=[challenging/00]", "runs=1",
             "max_actions=6", "qmap_pngs=2", f"output_dir={eval_dir}", "progress=false"])
         paths = run_eval(ecfg, eval_dir)
+        # any test-case file: scenario=file, reported under its own name
+        case = tmp_path / "two_cubes.txt"
+        case.write_text("cube 1 0 0 -0.55 0.0 0.025 0 0 0\ncube 0 0 1 -0.40 0.1 0.025 0 0 0.3\n")
+        fcfg = compose("eval", overrides=[
+            f"checkpoint={train_dir}/checkpoint.pt", "scenario=file",
+            f"scenario.testcase={case}", "runs=2", "max_actions=2", "qmap_pngs=0",
+            f"output_dir={tmp_path / 'eval_file'}", "progress=false"])
+        fpaths = run_eval(fcfg, str(tmp_path / "eval_file"))
 
     # the run directory: resolved config, log with one row per iteration, checkpoint, curves
     assert os.path.isfile(os.path.join(train_dir, "config.yaml"))
@@ -117,3 +125,9 @@ def test_train_then_evaluate_challenging_case(tmp_path):
     for p in pngs:
         img = cv2.imread(os.path.join(eval_dir, p))
         assert img is not None and img.shape == QMAP_SIZE + (3,) and img.std() > 1.0
+
+    frep = json.load(open(fpaths["json"]))
+    assert list(frep["scenarios"]) == ["two_cubes"]
+    assert frep["scenarios"]["two_cubes"]["metrics"]["runs"] == 2
+    assert all(r["n_objects"] == 2 for r in frep["scenarios"]["two_cubes"]["runs"])
+    assert "Other scenarios" in open(fpaths["markdown"]).read()
