@@ -25,7 +25,8 @@
 Device and precision: CUDA when present (``device: auto``). ``precision: auto`` uses bf16
 autocast on CUDA and on CPUs with native bf16 (AMX / AVX-512 BF16), fp32 elsewhere: on the AVX2
 CPU of this project bf16 is emulated and about 4x slower than fp32 (``pushgrasp-bench
-learning``). The fp32 path is always available and ``tests/test_learning_agent.py`` checks that
+learning``). Channels-last (``channels_last: auto``) is used on CUDA only: on this CPU it was
+measured slower. The fp32 path is always available and ``tests/test_learning_agent.py`` checks that
 bf16 chooses the same action as fp32.
 """
 

@@ -81,7 +81,8 @@ def update_seconds(cfg: ModelConfig, quick: bool) -> tuple[float, float]:
     a, b = _scene(0), _scene(1)
     colors, heights = np.stack([a.color, b.color]), np.stack([a.height, b.height])
     args = (colors, heights, [1, 0], [4, 30], [100, 50], [120, 60], [1.0, 0.25])
-    t_update = seconds_per_call(lambda: agent.learn(*args), repeat=1 if quick else 3, warmup=1)
+    t_update = seconds_per_call(lambda: agent.learn(*args), repeat=1 if quick else 3,
+                                warmup=1)
     t_label = seconds_per_call(lambda: agent.next_values(b.color, b.height), repeat=1, warmup=0)
     return t_update, t_label
 
@@ -214,7 +215,7 @@ def run(quick: bool = False) -> list[Measurement]:
         auto_prec = "bf16" if resolve_precision(cfg.precision, device) else "fp32"
         auto_cl = "on" if resolve_channels_last(cfg.channels_last, device) else "off"
         variants = [(auto_prec, auto_cl)]
-        if not (quick and slow):
+        if not slow or not quick:
             for v in (("fp32", "off"), ("fp32", "on"), ("bf16", "off")):
                 if v not in variants:
                     variants.append(v)

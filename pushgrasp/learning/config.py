@@ -64,7 +64,7 @@ class ModelConfig:
     rotation_chunk: int = 36  # rotations per batched trunk call (36 = all in one tensor op)
     device: str = "auto"  # auto (CUDA when present) | cpu | cuda
     precision: str = "auto"  # auto | fp32 | bf16 (autocast); auto = bf16 on CUDA / AMX CPUs
-    channels_last: str = "auto"  # auto | on | off
+    channels_last: str = "auto"  # auto (on for CUDA; measured slower on this CPU) | on | off
 
     def validate(self) -> None:
         s = "model"

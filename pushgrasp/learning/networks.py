@@ -13,29 +13,38 @@ Geometry (documented because the issue leaves it open):
   ``(d col, d row) = (cos theta, sin theta)`` on the heightmap. The trunks see a canvas whose
   +x (column) axis is that direction: ``canvas(u) = heightmap(R(theta) u)`` about the centre.
   So Q for rotation r of a heightmap equals Q for rotation 0 of the heightmap turned by
-  ``-theta`` (``tests/test_learning_networks.py`` checks it), within interpolation error.
+  ``-theta``, turned back by ``+theta`` (``tests/test_learning_networks.py`` checks it against
+  OpenCV's warps), within interpolation error.
 - The canvas is the heightmap resampled by ``trunk_scale`` and zero-padded (black, height 0 in
   raw units; the padding value is passed in normalised units) to a square that holds the
   heightmap at any angle: side ``ceil(224 * sqrt 2 * scale / stride) * stride``, 160 for scale
   0.5. Downsampling is a box filter (average pooling, then an exact 2x2 bilinear average), so
   no aliasing. VPG instead *upscales* 2x and pads to 640: 16x our pixels per trunk call.
-- Turning back and bilinear upsampling are one resampling (``grid_sample`` from the trunk's
-  output grid to the 224 x 224 heightmap grid), with the trunk's half-pixel offset
-  (``Trunk.offset``) corrected so Q pixel (row, col) refers to the same place at every rotation.
-  For a training update only the executed pixels are resampled (``PrimitiveQNet.q_at``).
+- Turning back and upsampling: the trunk-grid Q map is turned back by one ``grid_sample``
+  onto a grid 4x coarser than the heightmap (56 x 56, still finer than any trunk grid), then
+  upsampled bilinearly to 224 x 224 (VPG's order: turn back, then upsample), with the trunk's
+  half-pixel offset (``Trunk.offset``) corrected so Q pixel (row, col) refers to the same place
+  at every rotation. A quarter turn of the heightmap gives exactly the quarter-turned map. For a
+  training update only the executed pixels are resampled (``PrimitiveQNet.q_at``), with the same
+  arithmetic as the full map.
 
-Why these sizes (measured on the 2-core AVX2 CPU of this project, no AMX, so bf16 autocast is
-emulated and about 4x *slower* than fp32): DenseNet-121 features cost 2.9 GFLOP per 160 x 160
-image, about 64 ms fp32; 36 rotations x 2 primitives x 2 trunks = 144 images. VPG's 640 x 640
-input is 16x that. The paper preset keeps the paper's four DenseNet-121 trunks and drops the last
-transition pool (``trunk_stride: 16``, no parameters change, so ImageNet weights still load),
-giving a 10 x 10 grid of 32 heightmap-pixel (6.4 cm) cells, upsampled bilinearly; the light
-preset is a three-layer FCN at stride 8 (20 x 20 cells of 1.6 cm). ``pushgrasp-bench learning``
-measures both against VPG's batch-1 loop.
+Sizes, measured on the 2-core AVX2 CPU of this project (no AMX: bf16 autocast is emulated and
+2-4x *slower* than fp32, and channels-last makes the per-image normalisation single-threaded, so
+``auto`` picks fp32 and NCHW here; ``pushgrasp-bench learning`` prints the variants). One
+DenseNet-121 trunk over the 36 canvases of 160 x 160 (2.9-3.2 GFLOP each) takes about 2.3 s with
+both cores, so the paper preset's selection (2 primitives x 2 trunks) takes about 9 s here, not
+the 3 s targeted for a CPU with AMX bf16 (at the 50 ms per 320 x 320 bf16 image measured on
+such a CPU, the same preset would need about 1.8 s); VPG's layout
+(640 x 640 inputs, stride 32, batch 1, looped) takes several minutes at 36 rotations. The paper
+preset keeps the paper's four DenseNet-121 trunks and drops the last transition pool
+(``trunk_stride: 16``; no parameter changes, so ImageNet weights still load), giving a 10 x 10
+grid of 32-heightmap-pixel (6.4 cm) cells, upsampled bilinearly. The light preset is a
+three-layer FCN at stride 8 (20 x 20 cells of 3.2 cm, VPG's output resolution).
 
 Batch normalisation (``batchnorm``): ``per_image`` (default) normalises each image by its own
 statistics with the BN's learned scale and shift, which is exactly train-mode BatchNorm at batch
-1, what VPG's code runs at every forward pass. It keeps the 36 rotations of one batch independent
+1, what VPG's code runs at every forward pass (computed as a group norm with one group per
+channel, in fp32 under autocast). It keeps the 36 rotations of one batch independent
 of each other (a batch-statistics BN would mix them and break the rotation equivariance) and
 makes acting and learning see the same function. ``batch`` is ordinary BatchNorm.
 """

@@ -5,7 +5,7 @@ name: light
 trunk: light
 pretrained_weights: null
 trunk_scale: 0.5           # 4 mm/pixel, padded to 160 x 160
-trunk_stride: 8            # 20 x 20 trunk grid (1.6 cm cells, VPG's output resolution)
+trunk_stride: 8            # 20 x 20 trunk grid (3.2 cm cells, as VPG's output)
 light_channels: [16, 32, 64]
 head_channels: 32
 batchnorm: per_image
