@@ -15,7 +15,9 @@ Rows (both presets, 224 x 224 heightmaps, 36 rotations, both networks):
   iterations and writes a checkpoint (a fresh subprocess, so nothing else is counted).
 
 ``quick=true`` times each figure once (after one warm-up for the cheap ones), skips the paper
-preset's fp32/bf16 variants and its memory run, and extrapolates VPG from one rotation.
+preset's fp32/bf16 variants, label timing and memory run, and extrapolates VPG from one
+rotation. Timings on a shared CPU vary several-fold with the load of other processes (OpenMP
+threads wait for a preempted sibling): each row notes the load average at the start.
 """
 
 from __future__ import annotations
@@ -75,14 +77,17 @@ def selection_seconds(cfg: ModelConfig, quick: bool, slow: bool) -> float:
     return _time(lambda: agent.select(hm.color, hm.height, 0, rng, explore=False), quick, slow)
 
 
-def update_seconds(cfg: ModelConfig, quick: bool) -> tuple[float, float]:
-    """(one SGD update on 1 new + 1 replayed transition, one label's target forward)."""
+def update_seconds(cfg: ModelConfig, quick: bool, label: bool = True
+                   ) -> tuple[float, float | None]:
+    """(one SGD update on 1 new + 1 replayed transition, one label's target forward or None)."""
     agent = Agent(cfg, AgentConfig())
     a, b = _scene(0), _scene(1)
     colors, heights = np.stack([a.color, b.color]), np.stack([a.height, b.height])
     args = (colors, heights, [1, 0], [4, 30], [100, 50], [120, 60], [1.0, 0.25])
     t_update = seconds_per_call(lambda: agent.learn(*args), repeat=1 if quick else 3,
                                 warmup=1)
+    if not label:
+        return t_update, None
     t_label = seconds_per_call(lambda: agent.next_values(b.color, b.height), repeat=1, warmup=0)
     return t_update, t_label
 
@@ -228,12 +233,13 @@ def run(quick: bool = False) -> list[Measurement]:
                 rows.append(at_most(SUITE, label + " [auto]", t, "s", sel_target, contention))
             else:
                 rows.append(Measurement(SUITE, label, t, "s"))
-        t_upd, t_label = update_seconds(cfg, quick)
+        t_upd, t_label = update_seconds(cfg, quick, label=not (quick and slow))
         rows.append(at_most(SUITE, f"{name}: one training update ({auto_prec})", t_upd, "s",
                             upd_target, "1 new + 1 replayed transition, executed rotations only"))
-        rows.append(Measurement(SUITE, f"{name}: label future term (target forward on s')",
-                                t_label, "s", note="once per new transition; replayed labels "
-                                "are cached until the next target sync"))
+        if t_label is not None:  # (quick: skipped for the paper preset; it costs a selection)
+            rows.append(Measurement(SUITE, f"{name}: label future term (target forward on s')",
+                                    t_label, "s", note="once per new transition; replayed labels "
+                                    "are cached until the next target sync"))
         if name == "paper":
             k = 1 if quick else 2
             vpg = vpg_paper_seconds(k)
