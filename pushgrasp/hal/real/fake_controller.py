@@ -187,9 +187,16 @@ def parse_program(text: str) -> list[tuple[str, list[ast.Call]]]:
     return programs
 
 
+# CPython 3.11 keeps the AST builder's recursion depth in shared state: ast.parse racing in two
+# threads (two script connections, or two fakes in one process) can raise SystemError
+# ("AST constructor recursion depth mismatch"), so the fake's threads parse one at a time.
+_PARSE_LOCK = threading.Lock()
+
+
 def _parse_statement(line: str, lineno: int) -> ast.Call:
     try:
-        node = ast.parse(line, mode="eval").body
+        with _PARSE_LOCK:
+            node = ast.parse(line, mode="eval").body
     except SyntaxError:
         raise ScriptError(f"line {lineno}: cannot parse {line!r} (the fake runs one function "
                           "call per line)") from None
