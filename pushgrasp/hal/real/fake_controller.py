@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import gc
 import logging
 import math
 import socket
@@ -187,16 +188,28 @@ def parse_program(text: str) -> list[tuple[str, list[ast.Call]]]:
     return programs
 
 
-# CPython 3.11 keeps the AST builder's recursion depth in shared state: ast.parse racing in two
-# threads (two script connections, or two fakes in one process) can raise SystemError
-# ("AST constructor recursion depth mismatch"), so the fake's threads parse one at a time.
+# CPython 3.11's AST builder checks its recursion depth before and after converting a tree and
+# raises SystemError ("AST constructor recursion depth mismatch") when other Python code ran in
+# between on the same thread: a garbage collection started there runs finalizers (a MuJoCo
+# renderer's __del__, say) in the middle. The fake's threads therefore parse one at a time with
+# the collector paused.
 _PARSE_LOCK = threading.Lock()
+
+
+def _ast_parse(line: str) -> ast.expr:
+    with _PARSE_LOCK:
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return ast.parse(line, mode="eval").body
+        finally:
+            if collecting:
+                gc.enable()
 
 
 def _parse_statement(line: str, lineno: int) -> ast.Call:
     try:
-        with _PARSE_LOCK:
-            node = ast.parse(line, mode="eval").body
+        node = _ast_parse(line)
     except SyntaxError:
         raise ScriptError(f"line {lineno}: cannot parse {line!r} (the fake runs one function "
                           "call per line)") from None
