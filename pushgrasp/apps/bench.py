@@ -14,13 +14,13 @@ import json
 import os
 import platform
 import sys
-import tempfile
 import time
 
 import hydra
 from omegaconf import DictConfig
 
 from pushgrasp.apps.config import CONFIG_PATH, register
+from pushgrasp.atomic import atomic_file
 from pushgrasp.benchmark import Measurement
 
 register()
@@ -62,12 +62,8 @@ def format_table(rows: list[Measurement]) -> str:
 
 
 def write_json_atomic(path: str, payload: dict) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
+    with atomic_file(path) as f:
         json.dump(payload, f, indent=2)
-    os.replace(tmp, path)
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="bench")

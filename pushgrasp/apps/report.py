@@ -20,13 +20,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import cv2
 import numpy as np
 
+from pushgrasp.atomic import atomic_path
 from pushgrasp.learning.metrics import ScenarioMetrics
 
 PANEL = 448  # pixels per Q-map panel (224 x 224 heightmap upscaled 2x)
@@ -119,18 +119,8 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
 
 
 def _atomic(path: str, write) -> str:
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    suffix = os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp" + suffix)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
     return path
 
 

@@ -19,9 +19,10 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 
 import numpy as np
+
+from pushgrasp.atomic import atomic_file
 
 POSE_FILE_FORMAT = "pushgrasp-camera-pose/1"
 
@@ -89,18 +90,7 @@ def write_camera_pose(path: str, T_base_cam: np.ndarray, depth_scale: float = 1.
                "depth_scale": float(depth_scale)}
     payload.update(extra or {})
     path = os.path.abspath(os.fspath(path))
-    directory = os.path.dirname(path)
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".camera_pose.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(payload, f, indent=2)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path) as f:
+        json.dump(payload, f, indent=2)
+        f.write("\n")
     return path

@@ -30,11 +30,11 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 
+from pushgrasp.atomic import atomic_file
 from pushgrasp.hal.sim.objects import SHAPES, ObjectSpec
 
 VPG_MESHES: dict[str, str] = {
@@ -159,14 +159,6 @@ def dump_testcase(specs: Sequence[ObjectSpec], path: str | os.PathLike,
     if comment:
         header += [f"# {c}" for c in comment.splitlines()]
     text = "\n".join(header + [format_spec(s) for s in specs]) + "\n"
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(target) as f:
+        f.write(text)
     return target

@@ -1,0 +1,48 @@
+"""Atomic file writes: a file is either its old whole self or its new whole self, never half.
+
+Every writer of the project (checkpoints, logs, reports, pose files, test cases, benchmark JSON)
+goes through here: the data goes to a temporary file in the same folder, is flushed to disk,
+and is then moved over the target with ``os.replace``; on any error the temporary is removed
+and the old file is left untouched.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import IO
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[str]:
+    """Yield a temporary path beside ``path`` (same extension, so writers that infer the format
+    from the name still work); on clean exit it replaces ``path``."""
+    path = os.path.abspath(os.fspath(path))
+    directory, name = os.path.split(path)
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".tmp" +
+                               os.path.splitext(name)[1])
+    os.close(fd)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+@contextmanager
+def atomic_file(path: str | os.PathLike, mode: str = "w",
+                encoding: str | None = None) -> Iterator[IO]:
+    """Open ``path`` for writing atomically (``mode`` "w" or "wb"); flushed and fsync'ed before
+    it replaces the old file."""
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_file mode must be 'w' or 'wb', got {mode!r}")
+    with atomic_path(path) as tmp:
+        with open(tmp, mode, encoding=None if "b" in mode else (encoding or "utf-8")) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
