@@ -65,8 +65,10 @@ def _variant(cfg: ModelConfig, precision: str, channels_last: str) -> ModelConfi
 
 
 def _time(fn, quick: bool, slow: bool) -> float:
+    """Median after one warm-up call (the first call of a new shape pays oneDNN's kernel
+    creation and first-touch memory: 5x a later call for DenseNet-121 at batch 36)."""
     if quick or slow:
-        return seconds_per_call(fn, repeat=1 if quick else 2, warmup=0 if slow else 1)
+        return seconds_per_call(fn, repeat=1 if quick else 2, warmup=1)
     return seconds_per_call(fn, repeat=5, warmup=1)
 
 
