@@ -214,3 +214,48 @@ def test_policy_loads_from_a_checkpoint(tmp_path):
     a1 = agent.select(hm.color, hm.height, 0, np.random.default_rng(0), explore=False).action
     a2 = t.agent.select(hm.color, hm.height, 0, np.random.default_rng(0), explore=False).action
     assert a1 == a2
+
+
+def test_csv_log_resumes_and_drops_a_cut_short_line(tmp_path):
+    from pushgrasp.learning.trainer import RunLog
+
+    t = Trainer(config(tmp_path, iterations=3, log_format="csv", checkpoint_every=2), cell())
+    t.run()
+    log = RunLog(t.log_path, "csv")
+    assert [int(r["iteration"]) for r in log.rows()] == [0, 1, 2]
+    with open(t.log_path, "a") as f:
+        f.write("3,0,push")  # a row cut short by a kill
+    assert len(log.rows()) == 3
+    t2 = Trainer(config(tmp_path, iterations=5, log_format="csv", resume=True), cell())
+    t2.run()
+    assert [int(r["iteration"]) for r in log.rows()] == [0, 1, 2, 3, 4]
+
+
+def test_a_failed_save_leaves_the_previous_checkpoint_whole(tmp_path, monkeypatch):
+    from pushgrasp.learning import checkpoint as ck
+
+    t = Trainer(config(tmp_path, iterations=2), cell())
+    t.run()
+    before = open(t.checkpoint_path, "rb").read()
+
+    def broken_save(obj, f):
+        f.write(b"half a checkpoint")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(ck.torch, "save", broken_save)
+    with pytest.raises(OSError, match="disk full"):
+        t.checkpoint()
+    assert open(t.checkpoint_path, "rb").read() == before
+    assert [p for p in os.listdir(tmp_path) if p.endswith(".tmp")] == []
+
+
+def test_memory_mapped_replay_trains_and_resumes(tmp_path):
+    cfg = config(tmp_path, iterations=3)
+    cfg.replay = ReplayConfig(capacity=16, storage="memmap", memmap_dir=str(tmp_path / "mm"))
+    Trainer(cfg, cell()).run()
+    assert os.path.getsize(tmp_path / "mm" / "replay_color.u8") >= 16 * SIZE * SIZE * 3
+    cfg.trainer.resume, cfg.trainer.iterations = True, 5
+    t = Trainer(cfg, cell())
+    assert len(t.replay) == 3
+    t.run()
+    assert len(t.replay) == 5
