@@ -24,6 +24,11 @@ networks, target network, optimiser, replay, RNG states and counters, drops log 
 after the checkpoint, and continues with the next iteration, so the log has neither gap nor
 duplicate. The scene itself cannot be checkpointed: a resumed run starts from a fresh
 ``workcell.reset()``.
+
+Two ways to drive it: ``run()`` (the whole loop), or ``step()`` per iteration from an app's own
+loop (a progress bar), then ``close()``; a Ctrl-C during ``step()`` is held until the iteration
+is whole and then raised as ``KeyboardInterrupt``. A transition after which the scene is reset is
+an episode end: its label has no future term (``agent.bootstrap_on_reset``).
 """
 
 from __future__ import annotations
