@@ -1,6 +1,6 @@
 """pushgrasp: deep Q-learning of pushing and grasping synergies for a UR5 + RG2 + D435.
 
-Data flow (see ARCHITECTURE): ``apps -> learning -> workcell -> control, perception -> hal, kinematics``.
+Data flow: ``apps -> learning -> workcell -> control, perception -> hal, kinematics``.
 
 MuJoCo renders headless through EGL: ``MUJOCO_GL=egl`` is set here, before any submodule can
 import mujoco, unless the user already chose a backend.

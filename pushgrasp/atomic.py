@@ -35,14 +35,16 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
 
 
 @contextmanager
-def atomic_file(path: str | os.PathLike, mode: str = "w",
-                encoding: str | None = None) -> Iterator[IO]:
-    """Open ``path`` for writing atomically (``mode`` "w" or "wb"); flushed and fsync'ed before
-    it replaces the old file."""
+def atomic_file(path: str | os.PathLike, mode: str = "w", encoding: str | None = None,
+                newline: str | None = None) -> Iterator[IO]:
+    """Open ``path`` for writing atomically (``mode`` "w" or "wb"; ``encoding`` and ``newline``
+    as for ``open``); flushed and fsync'ed before it replaces the old file."""
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_file mode must be 'w' or 'wb', got {mode!r}")
+    text = "b" not in mode
     with atomic_path(path) as tmp:
-        with open(tmp, mode, encoding=None if "b" in mode else (encoding or "utf-8")) as f:
+        with open(tmp, mode, encoding=(encoding or "utf-8") if text else None,
+                  newline=newline if text else None) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())

@@ -11,10 +11,11 @@ not a pushgrasp checkpoint raises :class:`CheckpointError` naming the file and w
 from __future__ import annotations
 
 import os
-import tempfile
 from typing import Any
 
 import torch
+
+from pushgrasp.atomic import atomic_file
 
 FORMAT = "pushgrasp.learning.checkpoint"
 VERSION = 1
@@ -27,19 +28,8 @@ class CheckpointError(RuntimeError):
 
 def save_checkpoint(path: str, payload: dict[str, Any]) -> None:
     """Write ``payload`` (plus format tags) to ``path`` atomically."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".checkpoint-", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save({"format": FORMAT, "version": VERSION, **payload}, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path, "wb") as f:
+        torch.save({"format": FORMAT, "version": VERSION, **payload}, f)
 
 
 def load_checkpoint(path: str, map_location: str | torch.device = "cpu") -> dict[str, Any]:

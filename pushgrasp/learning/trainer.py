@@ -39,7 +39,6 @@ import io
 import json
 import os
 import signal
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -49,6 +48,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from pushgrasp.atomic import atomic_file
 from pushgrasp.learning.agent import Agent, reward
 from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from pushgrasp.learning.config import LearningConfig
@@ -90,9 +90,7 @@ class RunLog:
     def truncate(self, iterations: int) -> None:
         """Keep the rows of iterations < ``iterations`` only (atomic rewrite)."""
         keep = [r for r in self.rows() if int(r["iteration"]) < iterations]
-        directory = os.path.dirname(os.path.abspath(self.path))
-        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".tmp")
-        with os.fdopen(fd, "w", newline="") as f:
+        with atomic_file(self.path, newline="") as f:
             if self.fmt == "jsonl":
                 for r in keep:
                     f.write(json.dumps(r) + "\n")
@@ -100,7 +98,6 @@ class RunLog:
                 w = csv.DictWriter(f, fieldnames=LOG_FIELDS)
                 w.writeheader()
                 w.writerows(keep)
-        os.replace(tmp, self.path)
 
     def append(self, row: dict) -> None:
         new = not os.path.exists(self.path) or os.path.getsize(self.path) == 0
