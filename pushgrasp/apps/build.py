@@ -31,27 +31,12 @@ def scenario_name(scenario: ScenarioConfig) -> str:
     return str(scenario.name)
 
 
-def preload_triton() -> None:
-    """Load triton's native library before MuJoCo creates an EGL context.
-
-    Triton (imported by torch when the first optimiser is built) carries its own LLVM; importing
-    it after Mesa's EGL renderer loaded the system LLVM crashes the process (segmentation
-    fault). Loaded first, both coexist.
-    """
-    try:
-        import triton  # noqa: F401
-    except ImportError:  # torch without triton: nothing to preload
-        pass
-
-
 def build_world(cfg: DictConfig, seed: int) -> Any:
     """The device bundle of ``cfg.robot``: a ``SimWorld`` or the real cell."""
     backend = robot_backend(cfg)
     robot = to_objects(cfg, "robot")["robot"]
     if backend == "sim":
         from pushgrasp.hal.sim import SimWorld
-
-        preload_triton()
 
         return SimWorld(robot, seed=seed)
     from pushgrasp.hal.real import RealCell

@@ -305,6 +305,20 @@ def _headless() -> bool:
     return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _preload_triton() -> None:
+    """Load triton's native library (if installed) before the first EGL context exists.
+
+    Triton, which torch imports when its first optimiser is built, carries its own LLVM; once
+    Mesa's EGL renderer has loaded the system LLVM, importing triton crashes the process with a
+    segmentation fault (reproduced: render a frame, then ``import triton``). Loaded first, both
+    coexist. This imports no torch: triton alone, and only where it is installed.
+    """
+    try:
+        import triton  # noqa: F401
+    except ImportError:
+        pass
+
+
 def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
     """An offscreen renderer, headless even if MuJoCo was imported before ``MUJOCO_GL=egl`` was
     set: it then picked GLFW, which needs a display, so without one the EGL context is swapped
@@ -320,6 +334,7 @@ def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Ren
             raise HardwareError("no display and no EGL for offscreen rendering; set MUJOCO_GL="
                                 f"egl (or osmesa) before importing mujoco ({exc})") from exc
         gl_context.GLContext = egl.GLContext
+    _preload_triton()
     return mujoco.Renderer(model, height, width)
 
 
