@@ -1,13 +1,13 @@
 # make demo: a short training run of the light preset in the simulation, then an evaluation and
-# its report (under 10 minutes on a 2-core CPU). Extra overrides pass through to the two apps,
+# its report (under 3 minutes on a quiet 2-core CPU). Extra overrides pass through to the two apps,
 # e.g.  python -m pushgrasp.apps.demo iterations=30 'eval_overrides=[video=true]'
 defaults:
   - demo_schema
   - _self_
 
-iterations: 60
+iterations: 200        # light preset: about 0.6 s each on a 2-core CPU
 scenarios: [challenging/00]
-runs: 2
+runs: 3
 max_actions: 30
 seed: 0
 train_overrides: []
