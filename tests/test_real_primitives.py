@@ -194,3 +194,35 @@ def test_dry_run_grasp_logs_every_program_and_sends_nothing(caplog):
         motions = [s for s in logged if "servoj(" in s]
         assert len(motions) == 4  # approach, descend, lift, home
         assert caplog.text.count("dry run, URScript not sent") == len(logged)
+
+
+def real_preset() -> PrimitiveConfig:
+    """``primitives=real`` as the apps compose it."""
+    from hydra import compose, initialize_config_module
+
+    from pushgrasp.apps.config import register, to_objects
+
+    register()
+    with initialize_config_module("pushgrasp.conf", version_base="1.3"):
+        cfg = compose("train", overrides=["robot=real", "primitives=real"])
+    return to_objects(cfg, "primitives")["primitives"]
+
+
+def test_real_preset_grasps_at_urscript_default_speeds():
+    cfg = real_preset()
+    assert cfg.joint_velocity == 1.05 and cfg.grasp_min_height == 0.02
+    assert cfg.push_length == PrimitiveConfig().push_length  # the rest is the default preset
+    x, y, z, theta = -0.48, 0.05, 0.035, math.radians(30)
+    with FakeURController(rg2=FakeRG2(object_width=0.05)) as fake:
+        arm, gripper = cell(fake)
+        with arm, gripper:
+            t0 = fake.timestamp
+            assert primitives.grasp(arm, gripper, x, y, z, theta, WS, cfg)
+            trace = fake.trace_since(t0)
+    t = np.array([s for s, _ in trace])
+    q = np.stack([qq for _, qq in trace])
+    dt = np.diff(t)
+    speed = np.abs(np.diff(q, axis=0)[dt > 0] / dt[dt > 0, None])
+    assert speed.max() <= 1.05 * 1.05  # joint speed within URScript's movej default (+5 %)
+    _, tip, _ = tips(trace)
+    assert tip[:, 2].min() >= WS.z_table + 0.02 - 1e-3  # never below the 2 cm grasp floor
