@@ -25,18 +25,7 @@ from pushgrasp.hal.real.safety import SpeedLimitExceeded
 from pushgrasp.kinematics import dh
 from pushgrasp.kinematics.trajectory import JointLimits, plan_ruckig, quintic
 
-
-@pytest.fixture(autouse=True)
-def no_leaked_threads():
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline:
-        extra = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not extra:
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"threads left running: {[t.name for t in extra]}")
+pytestmark = pytest.mark.usefixtures("no_leaked_threads")
 
 
 def config_for(fake: FakeURController, **kw) -> RealConfig:

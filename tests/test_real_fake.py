@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -16,18 +15,7 @@ from pushgrasp.hal.real import urscript as us
 from pushgrasp.hal.real.fake_controller import FakeRG2, FakeURController, parse_program
 from pushgrasp.kinematics import dh
 
-
-@pytest.fixture(autouse=True)
-def no_leaked_threads():
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline:
-        extra = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not extra:
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"threads left running: {[t.name for t in extra]}")
+pytestmark = pytest.mark.usefixtures("no_leaked_threads")
 
 
 class Client:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
 import time
 
 import numpy as np
@@ -25,18 +24,7 @@ from pushgrasp.hal.real.gripper import RG2Gripper
 from pushgrasp.kinematics import dh
 from pushgrasp.workspace import Workspace
 
-
-@pytest.fixture(autouse=True)
-def no_leaked_threads():
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline:
-        extra = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not extra:
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"threads left running: {[t.name for t in extra]}")
+pytestmark = pytest.mark.usefixtures("no_leaked_threads")
 
 
 CFG = PrimitiveConfig()

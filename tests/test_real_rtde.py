@@ -16,18 +16,7 @@ from pushgrasp.hal.interfaces import HardwareError, HardwareTimeout, NotConnecte
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.fake_controller import FakeURController
 
-
-@pytest.fixture(autouse=True)
-def no_leaked_threads():
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 3.0
-    while time.monotonic() < deadline:
-        extra = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not extra:
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"threads left running: {[t.name for t in extra]}")
+pytestmark = pytest.mark.usefixtures("no_leaked_threads")
 
 
 @pytest.fixture

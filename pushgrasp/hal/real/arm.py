@@ -33,17 +33,17 @@ import math
 
 import numpy as np
 
-from pushgrasp.hal.interfaces import Arm, HardwareError, JointTrajectory, NotConnected
+from pushgrasp.hal.interfaces import Arm, HardwareError, JointTrajectory
 from pushgrasp.hal.real import urscript as us
 from pushgrasp.hal.real.config import RealConfig
-from pushgrasp.hal.real.connection import URConnection
+from pushgrasp.hal.real.connection import SharedConnectionDevice, URConnection
 from pushgrasp.hal.real.safety import SpeedLimitExceeded
 from pushgrasp.kinematics import dh
 
 log = logging.getLogger(__name__)
 
 
-class UR5Arm(Arm):
+class UR5Arm(SharedConnectionDevice, Arm):
     """UR5 over RTDE (state) and the secondary interface (URScript)."""
 
     def __init__(self, cfg: RealConfig | None = None, connection: URConnection | None = None):
@@ -53,27 +53,7 @@ class UR5Arm(Arm):
 
     # -- Device -------------------------------------------------------------------------------
 
-    def connect(self) -> None:
-        if self._holding:
-            if not self.connection.healthy:
-                self.connection.reconnect()
-            return
-        self.connection.acquire()
-        self._holding = True
-
-    def disconnect(self) -> None:
-        if self._holding:
-            self._holding = False
-            self.connection.release()
-
-    @property
-    def is_connected(self) -> bool:
-        return self._holding and self.connection.healthy
-
-    def _require(self) -> None:
-        if not self._holding:
-            raise NotConnected("UR5Arm is not connected; call connect() or use it as a context "
-                               "manager")
+    # connect, disconnect, is_connected: SharedConnectionDevice
 
     # -- state --------------------------------------------------------------------------------
 

@@ -212,3 +212,46 @@ class URConnection:
                 raise HardwareTimeout(
                     f"{what} did not complete within {total_timeout:.2f} s; stopj sent"
                     f"{self.recent_messages()}")
+
+
+class SharedConnectionDevice:
+    """Connect / disconnect for a device that holds one share of a :class:`URConnection`.
+
+    The arm and the gripper talk through the same controller connection; each ``connect()``
+    takes a share (the first opens it), each ``disconnect()`` gives one back (the last closes
+    it), and a held but broken connection is reopened by ``connect()``. ``_on_connect`` runs
+    once a share is newly taken.
+    """
+
+    connection: URConnection
+    _holding: bool = False
+
+    def connect(self) -> None:
+        if self._holding:
+            if not self.connection.healthy:
+                self.connection.reconnect()
+            return
+        self.connection.acquire()
+        self._holding = True
+        try:
+            self._on_connect()
+        except BaseException:
+            self.disconnect()
+            raise
+
+    def _on_connect(self) -> None:
+        """Device-specific work after the connection is up (default: none)."""
+
+    def disconnect(self) -> None:
+        if self._holding:
+            self._holding = False
+            self.connection.release()
+
+    @property
+    def is_connected(self) -> bool:
+        return self._holding and self.connection.healthy
+
+    def _require(self) -> None:
+        if not self._holding:
+            raise NotConnected(f"{type(self).__name__} is not connected; call connect() or use "
+                               "it as a context manager")

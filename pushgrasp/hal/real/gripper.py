@@ -30,10 +30,10 @@ import time
 
 import numpy as np
 
-from pushgrasp.hal.interfaces import Gripper, HardwareTimeout, NotConnected
+from pushgrasp.hal.interfaces import Gripper, HardwareTimeout
 from pushgrasp.hal.real import urscript as us
 from pushgrasp.hal.real.config import RealConfig
-from pushgrasp.hal.real.connection import URConnection
+from pushgrasp.hal.real.connection import SharedConnectionDevice, URConnection
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +41,7 @@ REACHED_TOLERANCE = 0.001  # m
 RESPONSE_TIME = 0.5  # s the fingers may take to start moving
 
 
-class RG2Gripper(Gripper):
+class RG2Gripper(SharedConnectionDevice, Gripper):
     """OnRobot RG2 through the UR controller (``tool_io`` or ``urcap`` mode)."""
 
     def __init__(self, cfg: RealConfig | None = None, connection: URConnection | None = None):
@@ -53,33 +53,12 @@ class RG2Gripper(Gripper):
 
     # -- Device -------------------------------------------------------------------------------
 
-    def connect(self) -> None:
-        if self._holding:
-            if not self.connection.healthy:
-                self.connection.reconnect()
-            return
-        self.connection.acquire()
-        self._holding = True
+    # connect, disconnect, is_connected: SharedConnectionDevice
+
+    def _on_connect(self) -> None:
         if self.gcfg.mode == "urcap" and not self.cfg.dry_run \
                 and self.connection.guard.stopped is None:
-            try:
-                self._command([], None)  # read the width once
-            except BaseException:
-                self.disconnect()
-                raise
-
-    def disconnect(self) -> None:
-        if self._holding:
-            self._holding = False
-            self.connection.release()
-
-    @property
-    def is_connected(self) -> bool:
-        return self._holding and self.connection.healthy
-
-    def _require(self) -> None:
-        if not self._holding:
-            raise NotConnected("RG2Gripper is not connected; call connect() first")
+            self._command([], None)  # read the width once
 
     # -- reading ------------------------------------------------------------------------------
 
