@@ -1,6 +1,7 @@
 """Every app config composes with each option of each group; bad overrides fail naming the key."""
 
 from importlib import resources
+from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_module
@@ -32,18 +33,9 @@ APP_OVERRIDES = {"eval": ["checkpoint=some.pt"]}
 
 
 def options(group: str) -> list[str]:
-    root = resources.files(CONFIG_MODULE).joinpath(group)
-    out = []
-
-    def walk(node, prefix):
-        for child in node.iterdir():
-            if child.is_dir():
-                walk(child, f"{prefix}{child.name}/")
-            elif child.name.endswith(".yaml"):
-                out.append(prefix + child.name[:-5])
-
-    walk(root, "")
-    return sorted(out)
+    """Every option of a config group, from the files on disk (e.g. "challenging/00")."""
+    root = Path(str(resources.files(CONFIG_MODULE).joinpath(group)))
+    return sorted(p.relative_to(root).with_suffix("").as_posix() for p in root.rglob("*.yaml"))
 
 
 @pytest.fixture(scope="module")

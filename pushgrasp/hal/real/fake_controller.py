@@ -255,11 +255,7 @@ class _Conn:
 
     def close(self) -> None:
         self.alive = False
-        try:
-            self.sock.shutdown(socket.SHUT_RDWR)
-        except OSError:
-            pass
-        self.sock.close()
+        rtde.close_socket(self.sock)
 
 
 # --------------------------------------------------------------------------------------------

@@ -456,6 +456,18 @@ class State:
         return time.monotonic() - self.received_at
 
 
+def close_socket(sock: socket.socket | None) -> None:
+    """Shut a socket down both ways and close it (wakes a thread blocked in recv); None is
+    ignored."""
+    if sock is None:
+        return
+    try:
+        sock.shutdown(socket.SHUT_RDWR)
+    except OSError:
+        pass
+    sock.close()
+
+
 class RTDEClient:
     """RTDE protocol-2 client with a background receiver keeping the latest :class:`State`.
 
@@ -542,12 +554,7 @@ class RTDEClient:
         """Close the socket and join the receiver (bounded); safe to call twice."""
         self._stop.set()
         sock, self._sock = self._sock, None
-        if sock is not None:
-            try:
-                sock.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
-            sock.close()
+        close_socket(sock)
         thread, self._thread = self._thread, None
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)

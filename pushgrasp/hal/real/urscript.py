@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from pushgrasp.hal.interfaces import HardwareError, HardwareTimeout, NotConnected
-from pushgrasp.hal.real.rtde import ConnectionLost
+from pushgrasp.hal.real.rtde import ConnectionLost, close_socket
 
 log = logging.getLogger(__name__)
 
@@ -174,12 +174,7 @@ class ScriptChannel:
     def disconnect(self) -> None:
         self._stop.set()
         sock, self._sock = self._sock, None
-        if sock is not None:
-            try:
-                sock.shutdown(socket.SHUT_RDWR)
-            except OSError:
-                pass
-            sock.close()
+        close_socket(sock)
         thread, self._thread = self._thread, None
         if thread is not None:
             thread.join(timeout=2.0)
