@@ -7,21 +7,16 @@ import time
 import pytest
 
 
-@pytest.fixture(autouse=True)
-def _collect_garbage_on_the_main_thread():
-    """Collect each test's garbage on the main thread, where MuJoCo's EGL contexts are current.
-
-    A test that leaves a ``SimWorld`` (and its renderer) unreferenced would otherwise have the
-    renderer finalised by whichever thread next triggers a collection, e.g. a fake controller's
-    socket thread, where ``eglMakeCurrent`` fails with EGL_BAD_ACCESS.
-    """
-    yield
-    gc.collect()
-
-
 @pytest.fixture
 def no_leaked_threads():
-    """Fail a test that leaves a thread running 3 s after it ended (sockets, receivers)."""
+    """Fail a test that leaves a thread running 3 s after it ended (sockets, receivers).
+
+    It first collects the garbage of earlier tests on the main thread, where MuJoCo's EGL
+    contexts are current: a ``SimWorld`` renderer left unreferenced by a simulation test would
+    otherwise be finalised by whichever thread next triggers a collection, e.g. a fake
+    controller's socket thread, where ``eglMakeCurrent`` fails with EGL_BAD_ACCESS.
+    """
+    gc.collect()
     before = set(threading.enumerate())
     yield
     deadline = time.monotonic() + 3.0
