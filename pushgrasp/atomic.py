@@ -3,7 +3,8 @@
 Every writer of the project (checkpoints, logs, reports, pose files, test cases, benchmark JSON)
 goes through here: the data goes to a temporary file in the same folder, is flushed to disk,
 and is then moved over the target with ``os.replace``; on any error the temporary is removed
-and the old file is left untouched.
+and the old file is left untouched. The new file gets the old one's permissions, or those a
+plain ``open()`` would give (0666 less the umask), not the owner-only mode of a temporary file.
 """
 
 from __future__ import annotations
@@ -13,6 +14,15 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import IO
+
+
+def _default_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+_DEFAULT_MODE = _default_mode()  # read once: os.umask can only be read by setting it
 
 
 @contextmanager
@@ -27,6 +37,11 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     os.close(fd)
     try:
         yield tmp
+        try:
+            mode = os.stat(path).st_mode & 0o7777
+        except FileNotFoundError:
+            mode = _DEFAULT_MODE
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

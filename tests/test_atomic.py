@@ -40,3 +40,15 @@ def test_bad_mode_is_refused(tmp_path):
     with pytest.raises(ValueError, match="mode"):
         with atomic_file(tmp_path / "x", "a"):
             pass
+
+
+def test_permissions_are_those_of_a_plain_open(tmp_path):
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")
+    with atomic_file(tmp_path / "new.txt") as f:
+        f.write("x")
+    assert (tmp_path / "new.txt").stat().st_mode == plain.stat().st_mode
+    os.chmod(plain, 0o640)
+    with atomic_file(plain) as f:  # replacing keeps the old file's permissions
+        f.write("y")
+    assert plain.stat().st_mode & 0o777 == 0o640
