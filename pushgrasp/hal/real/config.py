@@ -29,6 +29,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from pushgrasp.hal.subconfig import as_subconfig
+
 GRIPPER_MODES = ("urcap", "tool_io")
 EXECUTE_MODES = ("servoj", "movej")
 
@@ -143,16 +145,6 @@ class RealConfig:
         validate(self)
 
 
-def _as(cls, value):
-    """Accept a dataclass instance or a mapping (e.g. an OmegaConf node) for a sub-config."""
-    if isinstance(value, cls):
-        return value
-    if hasattr(value, "items"):
-        return cls(**dict(value.items()))
-    raise TypeError(f"robot config: expected {cls.__name__} or a mapping, got "
-                    f"{type(value).__name__}")
-
-
 def validate(cfg: RealConfig) -> None:
     """Raise ``ValueError`` naming the first bad value and its allowed range."""
 
@@ -160,12 +152,12 @@ def validate(cfg: RealConfig) -> None:
         if not ok:
             raise ValueError(f"robot.{what}")
 
-    cfg.workspace = _as(WorkspaceConfig, cfg.workspace)
-    cfg.safety = _as(SafetyConfig, cfg.safety)
+    cfg.workspace = as_subconfig(WorkspaceConfig, cfg.workspace)
+    cfg.safety = as_subconfig(SafetyConfig, cfg.safety)
     if not isinstance(cfg.safety.safe_box, SafeBoxConfig):
-        cfg.safety.safe_box = _as(SafeBoxConfig, cfg.safety.safe_box)
-    cfg.gripper = _as(GripperConfig, cfg.gripper)
-    cfg.camera = _as(CameraConfig, cfg.camera)
+        cfg.safety.safe_box = as_subconfig(SafeBoxConfig, cfg.safety.safe_box)
+    cfg.gripper = as_subconfig(GripperConfig, cfg.gripper)
+    cfg.camera = as_subconfig(CameraConfig, cfg.camera)
     need(cfg.backend == "real", f"backend={cfg.backend!r}; the real cell's config says 'real'")
     need(cfg.execute_mode in EXECUTE_MODES,
          f"execute_mode={cfg.execute_mode!r}; choose one of {EXECUTE_MODES}")

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from pushgrasp.hal.subconfig import as_subconfig
+
 
 @dataclass
 class PhysicsConfig:
@@ -112,22 +114,13 @@ class SimConfig:
         validate(self)
 
 
-def _as(cls, value):
-    """Accept a dataclass instance or a mapping (e.g. an OmegaConf node) for a sub-config."""
-    if isinstance(value, cls):
-        return value
-    if hasattr(value, "items"):
-        return cls(**dict(value.items()))
-    raise TypeError(f"expected {cls.__name__} or a mapping, got {type(value).__name__}")
-
-
 def validate(cfg: SimConfig) -> None:
     """Raise ``ValueError`` naming the bad field and the fix."""
-    cfg.physics = _as(PhysicsConfig, cfg.physics)
-    cfg.arm = _as(ArmConfig, cfg.arm)
-    cfg.gripper = _as(GripperConfig, cfg.gripper)
-    cfg.camera = _as(CameraConfig, cfg.camera)
-    cfg.scene = _as(SceneConfig, cfg.scene)
+    cfg.physics = as_subconfig(PhysicsConfig, cfg.physics)
+    cfg.arm = as_subconfig(ArmConfig, cfg.arm)
+    cfg.gripper = as_subconfig(GripperConfig, cfg.gripper)
+    cfg.camera = as_subconfig(CameraConfig, cfg.camera)
+    cfg.scene = as_subconfig(SceneConfig, cfg.scene)
     p, a, g, c, s = cfg.physics, cfg.arm, cfg.gripper, cfg.camera, cfg.scene
     if not 0 < p.timestep <= 0.01:
         raise ValueError(f"robot.physics.timestep must be in (0, 0.01] s, got {p.timestep}")
