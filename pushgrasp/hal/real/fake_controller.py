@@ -363,9 +363,13 @@ class FakeURController:
     # -- fault injection --------------------------------------------------------------------
 
     def drop_connections(self) -> None:
-        """Close every client connection (RTDE and URScript); the program keeps running."""
+        """Close every client connection (RTDE and URScript); the program keeps running.
+
+        URScript connections close first: a client learns of the drop from its RTDE stream, and
+        a command it then sends (a stopj) must find the script channel already gone, as it would
+        when the network to a real controller goes down."""
         with self._lock:
-            conns = self._rtde_conns + self._script_conns
+            conns = self._script_conns + self._rtde_conns
             self._rtde_conns, self._script_conns = [], []
             self._claimed_inputs.clear()
         for c in conns:
