@@ -125,3 +125,80 @@ def test_pushed_out_object_does_not_end_the_run_but_costs_completion():
     res = summarize_run([Step.from_row(r) for r in rows], n)
     assert res.ended_by == END_LOST and not res.completed
     assert (res.objects_removed, res.pushed_out) == (2, 1)
+
+
+class LearningPolicy:
+    """Grasps at (1, 1) and records what run_episode hands to ``learn``."""
+
+    def __init__(self):
+        self.learned = []
+
+    def __call__(self, hm):
+        return Decision(Action("grasp", 0, 1, 1, 0.5), None, None)
+
+    def learn(self, hm, action, executed, grasp_success, change_detected, hm_next):
+        self.learned.append((float(hm.height[0, 0]), action.primitive, executed, grasp_success,
+                             change_detected, float(hm_next.height[0, 0])))
+
+
+def test_online_learning_sees_every_action_but_the_last_with_its_outcome():
+    """VPG's test protocol: a step on each executed action while the run goes on; the action
+    that ends the run teaches nothing (the weights are restored before the next run)."""
+    policy = LearningPolicy()
+    rows, _ = run_episode(ScriptedCell(2, [False, True, True]), policy, no_change, 0, 10, 100)
+    assert len(rows) == 3
+    # (objects before, primitive, executed, success, change, objects after) per action
+    assert policy.learned == [(2.0, "grasp", True, False, False, 2.0),
+                              (2.0, "grasp", True, True, True, 1.0)]
+
+
+def _online_policy(lr=0.002):
+    from pushgrasp.apps.policy import OnlineLearningPolicy
+    from pushgrasp.learning.agent import Agent
+    from pushgrasp.learning.config import AgentConfig, ModelConfig
+
+    model = ModelConfig(name="tiny", trunk="light", trunk_scale=0.5, trunk_stride=4,
+                        light_channels=[8, 8, 8], head_channels=8, device="cpu",
+                        precision="fp32")
+    agent = Agent(model, AgentConfig(future_value="double", lr_decay_at=[1]),
+                  heightmap_size=64, seed=0)
+    return OnlineLearningPolicy(agent, lr)
+
+
+def test_online_policy_learns_a_failed_grasp_down_and_restores_the_trained_weights():
+    """The label is eq. 34 with the trained net as target at the online argmax of s' (hand
+    computed from the frozen copy); the step lowers Q at the failed grasp towards it; reset()
+    restores the trained weights bit for bit, a fresh optimiser and the online rate."""
+    import copy
+
+    import torch
+
+    from pushgrasp.learning.synthetic import SyntheticWorkcell
+
+    policy = _online_policy()
+    agent = policy.agent
+    trained = copy.deepcopy(agent.online)
+    hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
+    d = policy(hm)
+    a = d.action
+    q_before = float(agent.q_maps(hm.color, hm.height)["grasp"][a.rotation, a.row, a.col])
+    maps = {p: m for p, m in agent.q_maps(hm.color, hm.height).items()}
+    best = agent.greedy(maps, agent.action_masks(hm.height))
+    with torch.no_grad():  # the oracle: the frozen trained net at the online argmax of s' = s
+        x = agent.inputs(hm.color, hm.height)
+        v = float(trained.net(best.primitive).q_at(x, torch.tensor([best.rotation]),
+                                                   torch.tensor([best.row]),
+                                                   torch.tensor([best.col]))[0])
+    fail = Action("grasp", a.rotation, a.row, a.col, a.q_value)
+    label = policy.learn(hm, fail, True, False, False, hm)
+    assert abs(label - 0.5 * v) < 1e-5  # r = 0, gamma = 0.5
+    q_after = float(agent.q_maps(hm.color, hm.height)["grasp"][a.rotation, a.row, a.col])
+    assert q_before > label and label < q_after < q_before  # moved towards the label
+    assert agent.optimizer.param_groups[0]["lr"] == 0.002  # the online rate, no decay schedule
+    assert agent.optimizer.state  # momentum buffers exist after a step
+    policy.reset()
+    for k, t in trained.state_dict().items():
+        assert torch.equal(agent.online.state_dict()[k], t), k
+        assert torch.equal(agent.target.state_dict()[k], t), k
+    assert not agent.optimizer.state and agent.updates == 0
+    assert policy(hm).action == d.action  # the same first choice in every run

@@ -139,6 +139,35 @@ def test_target_network_is_frozen_between_syncs():
     assert all(not p.requires_grad for p in a.target.parameters())
 
 
+def test_step_schedule_scales_the_learning_rate_from_the_listed_step_on():
+    """lr_decay_at=[2]: steps 0 and 1 at lr, step 2 on at lr * factor. Oracle: a twin at a
+    constant rate (plain SGD, no decay) makes the same first two steps and a 10x larger third."""
+    cfg = AgentConfig(learning_rate=0.01, lr_decay_at=[2], lr_decay_factor=0.1, momentum=0.0,
+                      weight_decay=0.0)
+    assert [cfg.learning_rate_at(u) for u in (0, 1, 2, 99)] == pytest.approx(
+        [0.01, 0.01, 0.001, 0.001])
+    assert AgentConfig(lr_decay_at=[10, 20]).learning_rate_at(20) == pytest.approx(1e-6)
+    def moved(agent, before) -> float:
+        return sum(float((p.detach() - b).abs().sum())
+                   for p, b in zip(agent.online.parameters(), before, strict=True))
+
+    decayed = make_agent(cfg)
+    const = make_agent(AgentConfig(learning_rate=0.01, momentum=0.0, weight_decay=0.0))
+    hm = scene()
+    for step in range(3):
+        before = [p.detach().clone() for p in decayed.online.parameters()]
+        for a in (decayed, const):
+            a.learn(hm.color, hm.height, [1], [3], [30], [30], [1.0])
+        d_dec = moved(decayed, before)
+        d_const = moved(const, before)
+        assert d_dec > 0
+        assert d_dec == pytest.approx(d_const if step < 2 else 0.1 * d_const, rel=1e-4)
+    with pytest.raises(ValueError, match="lr_decay_at"):
+        AgentConfig(lr_decay_at=[0]).validate()
+    with pytest.raises(ValueError, match="lr_decay_factor"):
+        AgentConfig(lr_decay_factor=0.0).validate()
+
+
 def test_only_the_executed_pixel_and_rotation_receive_gradient():
     a = make_agent()
     hm = scene()

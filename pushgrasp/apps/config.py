@@ -131,6 +131,10 @@ class EvalAppConfig:
     testcase_jitter_position: float = 0.001
     testcase_jitter_yaw: float = 0.0175
     model_from_checkpoint: bool = True  # use the model section of the checkpoint's run config
+    # VPG's test protocol: one SGD step per executed action during a run, the trained weights
+    # restored at every run's start (apps.policy.OnlineLearningPolicy); false: a frozen policy
+    learn_online: bool = True
+    online_learning_rate: float = 1.0e-4  # VPG's (and the paper's) training rate
     qmap_pngs: int = 2  # Q-map heatmaps saved per scenario (first actions of the first run)
     video: bool = False  # MP4 of the first run of each scenario
     output_dir: str | None = None  # null: hydra's output directory

@@ -7,8 +7,11 @@
     pushgrasp-eval checkpoint=<ckpt.pt> scenario=vpg scenario.testcase_dir=<dir>  # VPG's 11 cases
 
 For each scenario, ``runs`` runs (VPG: 30) start from the scenario's arrangement (a test case, or
-a fresh seeded drop of random blocks per run) and act greedily (exploration off, no learning)
-until the clearance rule ends them (``learning.metrics.end_of_run``), or after ``max_actions``.
+a fresh seeded drop of random blocks per run) and act greedily (exploration off) until the
+clearance rule ends them (``learning.metrics.end_of_run``), or after ``max_actions``. With
+``learn_online=true`` (default; VPG's test protocol, ``apps.policy.OnlineLearningPolicy``) the
+policy learns from each action of a run and starts every run from the trained weights; with
+``false`` it is frozen.
 A push succeeds when the heightmaps before and after differ (``perception.change``, eq. 45).
 
 Writes into the output directory: ``episodes.jsonl`` (one row per action, the log the metrics are
@@ -137,6 +140,9 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
             on_step(row, hm, decision)
         if end_of_run(steps, n_objects, max_failures) is not None:
             break
+        learn = getattr(policy, "learn", None)
+        if learn is not None:  # VPG's test protocol: learn from the action, the run goes on
+            learn(hm, a, bool(out.executed), bool(out.grasp_success), changed, hm_next)
         hm = hm_next
     return rows, n_objects
 
@@ -168,6 +174,9 @@ def evaluate_run(cfg: DictConfig, cell: Workcell, base_case: list | None, sc: An
     """Run ``run`` of a scenario, from its seed ``(seed, run)`` alone: the same episode in any
     process, after any earlier run."""
     cell.rng = np.random.default_rng([int(cfg.seed), run])
+    reset = getattr(policy, "reset", None)
+    if reset is not None:  # an online-learning policy starts every run from the trained weights
+        reset()
     if base_case is not None:
         cell.testcase = jittered(base_case, cell.rng, float(cfg.testcase_jitter_position),
                                  float(cfg.testcase_jitter_yaw))
@@ -273,7 +282,8 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
             "training_iterations": checkpoint_iterations(str(cfg.checkpoint)),
             "robot": robot_backend(cfg),
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
-            "seed": int(cfg.seed), "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
+            "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "episode_log": "episodes.jsonl", "qmaps": [os.path.relpath(p, out_dir) for p in images]}
     paths = write_report(out_dir, metrics, per_run, meta, int(cfg.max_failures),
                          int(cfg.max_actions))

@@ -1,10 +1,20 @@
-"""The greedy policy of a training checkpoint, for evaluation (exploration off, no learning).
+"""The greedy policy of a training checkpoint, for evaluation (exploration off).
 
 ``greedy_policy(cfg)`` loads ``cfg.checkpoint`` (a ``checkpoint.pt`` or the run directory that
 holds one) with ``learning.agent.Agent.from_checkpoint`` and returns a function from heightmaps to
 a :class:`Decision`: the action of eq. 40 and the Q maps it came from. With
 ``model_from_checkpoint=true`` (default) the checkpoint's own model settings are used; otherwise
 ``cfg.model`` (e.g. to run on another device).
+
+``learn_online=true`` gives an :class:`OnlineLearningPolicy` instead: VPG's test protocol, under
+which VPG's (and so the paper's) test numbers were measured. During a run the policy keeps
+learning from each executed action, one SGD step on that action alone (eqs 34, 41; the label's
+future term from the frozen trained weights as target network, no replay), at
+``online_learning_rate``; at the start of every run the trained weights and a fresh optimiser
+are restored, so runs stay independent (VPG reloads its snapshot after each trial). As in VPG,
+the step on action t lands after action t + 1 was chosen: selection t + 1 uses the maps of the
+label's bootstrap, computed before the step. Without it (``learn_online=false``) a greedy policy
+facing an unchanged scene repeats a failed grasp until the clearance rule ends the run.
 """
 
 from __future__ import annotations
@@ -45,6 +55,56 @@ def checkpoint_file(path: str) -> str:
     return path
 
 
+class OnlineLearningPolicy:
+    """A greedy policy that learns from each executed action during a run (VPG's test protocol,
+    see the module doc): ``reset()`` at the start of a run, ``__call__`` to choose, ``learn`` after
+    the action when the run goes on."""
+
+    def __init__(self, agent: Any, learning_rate: float) -> None:
+        import copy
+
+        if not learning_rate > 0:
+            raise ValueError(f"online_learning_rate must be > 0, got {learning_rate}")
+        self.agent = agent
+        agent.cfg = copy.deepcopy(agent.cfg)
+        agent.cfg.learning_rate, agent.cfg.lr_decay_at = float(learning_rate), []
+        self._trained = {k: v.detach().clone() for k, v in agent.online.state_dict().items()}
+        self._optimizer_defaults = agent.optimizer.state_dict()["param_groups"]
+        self._rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
+        self._maps: dict | None = None  # online maps of the current state, from the bootstrap
+        self.reset()
+
+    def reset(self) -> None:
+        """The trained weights as online and target nets, a fresh optimiser, no cached maps."""
+        a = self.agent
+        a.online.load_state_dict(self._trained)
+        a.sync_target()
+        a.optimizer.state.clear()
+        for group in a.optimizer.param_groups:
+            group["lr"] = a.cfg.learning_rate
+        a.updates, self._maps = 0, None
+
+    def __call__(self, hm: Any) -> Decision:
+        sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False, maps=self._maps)
+        self._maps = None
+        return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
+
+    def learn(self, hm: Any, action: Any, executed: bool, grasp_success: bool,
+              change_detected: bool, hm_next: Any) -> float:
+        """One SGD step on the executed action of ``hm`` (eq. 34 label from ``hm_next``; the run
+        goes on, so the future term is kept); returns the label."""
+        from pushgrasp.learning.agent import reward
+        from pushgrasp.learning.networks import PRIMITIVES
+
+        a = self.agent
+        r = reward(action.primitive, executed, grasp_success, change_detected, a.cfg, a.ablation)
+        nv, _, self._maps = a.bootstrap(hm_next.color, hm_next.height, False)
+        label = float(a.labels([r], [nv], [False])[0])
+        a.learn(hm.color, hm.height, [PRIMITIVES.index(action.primitive)], [action.rotation],
+                [action.row], [action.col], [label])
+        return label
+
+
 def greedy_policy(cfg: DictConfig) -> Policy:
     """Heightmaps -> Decision, from the checkpoint of ``cfg`` (see module doc)."""
     from pushgrasp.learning.agent import Agent
@@ -54,6 +114,11 @@ def greedy_policy(cfg: DictConfig) -> Policy:
     model = None if cfg.model_from_checkpoint else objs["model"]
     agent = Agent.from_checkpoint(path, model=model, normalization=objs["perception"].normalize)
     print(f"[policy] {agent.describe()}", flush=True)
+    if bool(cfg.get("learn_online", False)):
+        print(f"[policy] learning online during each run (VPG's test protocol), lr "
+              f"{float(cfg.online_learning_rate):g}; the trained weights are restored per run",
+              flush=True)
+        return OnlineLearningPolicy(agent, float(cfg.online_learning_rate))
     rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
 
     def policy(hm: Any) -> Decision:

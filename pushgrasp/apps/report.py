@@ -67,7 +67,9 @@ grasp that did not hold an object, a push that caused no detected change (eq. 45
 the robot refused. An object that a grasp lifted counts as removed wherever it lands. An object
 that a push or a collision moved out of the workspace does not end the run (it goes on with the
 objects still inside), but the run no longer counts as completed. Objects that a test case parks
-outside the workspace are not loaded.
+outside the workspace are not loaded. Exploration is off. With "learn online" (VPG's test
+protocol) the policy takes one SGD step on each action it executes and starts every run from the
+trained weights; without it the policy is frozen.
 
 - **Completion** (average percent clearance): the percentage of the n runs that removed every
   object by grasping, without failing more than {max_failures} times in a row.
@@ -104,7 +106,7 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
     """The text of ``report.md``."""
     lines = ["# pushgrasp evaluation report", ""]
     for key in ("checkpoint", "training_iterations", "robot", "model", "runs_per_scenario",
-                "seed", "date"):
+                "learn_online", "seed", "date"):
         if key in meta:
             value = meta[key]
             if key == "training_iterations":

@@ -3,7 +3,8 @@
 #   pushgrasp-eval checkpoint=runs/train/<run>                     # every scenario, 30 runs each
 #   pushgrasp-eval checkpoint=<ckpt.pt> scenarios=[challenging/00] runs=5
 #   pushgrasp-eval checkpoint=<ckpt.pt> scenario=file scenario.testcase=/path/case.txt
-# Exploration is off. Writes report.md, report.json, episodes.jsonl and Q-map PNGs.
+# Exploration is off; learn_online=true (VPG's test protocol) learns within each run.
+# Writes report.md, report.json, episodes.jsonl and Q-map PNGs.
 defaults:
   - eval_schema
   - schema/robot@robot: ${robot}
@@ -22,6 +23,8 @@ max_actions: 100
 testcase_jitter_position: 0.001   # m: each run moves every test-case object by up to this in x, y
 testcase_jitter_yaw: 0.0175       # rad (1 degree): ... and turns it by up to this (seeded per run)
 model_from_checkpoint: true
+learn_online: true             # VPG's test protocol: learn from each action, weights restored per run
+online_learning_rate: 1.0e-4   # VPG's (and the paper's) training rate
 qmap_pngs: 2
 video: false
 output_dir: null

@@ -44,6 +44,8 @@ agent:
   mask_height: 0.01
   grasp_mask_pixels: 5
   push_mask_pixels: 25
+  lr_decay_at: []            # the paper: constant; e.g. [1500] multiplies lr by lr_decay_factor
+  lr_decay_factor: 0.1
 
 # Rank-based prioritized replay (eqs 36-37).
 replay:

@@ -28,7 +28,9 @@
   is the mean over transitions of ``w_i * (sum of the transition's Huber terms)`` with ``w_i`` the
   importance weights of replay (1 when off).
 - Optimiser: SGD, lr 1e-4, momentum 0.9 (0 with ``sgd_no_momentum``), weight decay (see
-  ``learning.config``).
+  ``learning.config``); the rate stays constant unless ``lr_decay_at`` lists steps at which it
+  is multiplied by ``lr_decay_factor`` (an option; set from the step count before every step, so
+  a resumed run follows the same schedule).
 
 Device and precision (``learning.device``): CUDA when present (``device: auto``).
 ``precision: auto`` uses bf16 autocast on CUDA and on CPUs with native bf16 (AMX tiles or
@@ -352,6 +354,9 @@ class Agent:
                                      "or check the heightmaps for NaN")
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        lr = self.cfg.learning_rate_at(self.updates)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
         self.optimizer.step()
         self.updates += 1
         if self.updates % self.cfg.target_sync_every == 0:

@@ -21,6 +21,10 @@ Choices where the paper is silent or ambiguous (each is a config key):
 - ``target_sync_every`` default 50 updates (the paper names C but gives no value; 3000 iterations
   make 60 syncs).
 - ``alpha`` 0.7 (Schaul et al.'s rank-based setting); importance weights off (``beta: 0``).
+- ``lr_decay_at`` empty (the paper keeps the learning rate constant): an option that multiplies
+  the learning rate by ``lr_decay_factor`` at each listed optimiser step (the trainer takes one
+  step per iteration, so these are iterations), against the late oscillation of
+  docs/EXPERIMENTS.md.
 """
 
 from __future__ import annotations
@@ -143,6 +147,15 @@ class AgentConfig:
     mask_height: float = 0.01  # m: a heightmap pixel above this holds an object
     grasp_mask_pixels: int = 5  # a grasp centre at most this many pixels (2 mm) from an object
     push_mask_pixels: int = 25  # a push start at most this many pixels from an object
+    # step schedule: lr * lr_decay_factor^(number of entries <= optimiser steps taken); [] = the
+    # paper's constant rate
+    lr_decay_at: list[int] = field(default_factory=list)
+    lr_decay_factor: float = 0.1
+
+    def learning_rate_at(self, updates: int) -> float:
+        """The learning rate of optimiser step ``updates`` (0-based) under the step schedule."""
+        passed = sum(1 for u in self.lr_decay_at if updates >= u)
+        return self.learning_rate * self.lr_decay_factor ** passed
 
     def validate(self) -> None:
         s = "agent"
@@ -166,6 +179,11 @@ class AgentConfig:
             raise ValueError(f"agent.target_sync_every must be >= 1, got "
                              f"{self.target_sync_every}")
         _positive(s, "huber_delta", self.huber_delta)
+        if not 0 < self.lr_decay_factor <= 1:
+            raise ValueError(f"agent.lr_decay_factor must be in (0, 1], got {self.lr_decay_factor}")
+        if any(not isinstance(u, int) or u < 1 for u in self.lr_decay_at):
+            raise ValueError("agent.lr_decay_at must list optimiser steps >= 1 (e.g. [1500]), got "
+                             f"{list(self.lr_decay_at)}")
 
 
 @dataclass
