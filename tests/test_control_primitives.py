@@ -180,7 +180,7 @@ def test_config_from_mapping_and_validation():
 # -- grasp ---------------------------------------------------------------------------------------
 
 
-def test_grasp_descends_3cm_below_the_surface_closes_lifts_and_goes_home():
+def test_grasp_descends_grasp_depth_below_the_surface_closes_lifts_and_goes_home():
     arm, gripper, log = _devices(closed_width=0.05)
     gripper._w = 0.0  # closed from a previous failure: must open first
     theta = math.radians(40)
@@ -192,10 +192,11 @@ def test_grasp_descends_3cm_below_the_surface_closes_lifts_and_goes_home():
     descent, lift = tcp_positions(arm, OFFSET, 1), tcp_positions(arm, OFFSET, 2)
     for seg in (descent, lift):
         assert np.abs(seg[:, :2] - (-0.52, 0.06)).max() < 1e-4
-    assert descent[-1, 2] == pytest.approx(0.05 - 0.03, abs=1e-9)
-    assert descent[0, 2] == pytest.approx(max(0.02 + CFG.approach_height, CFG.travel_height))
-    assert lift[-1, 2] == pytest.approx(0.02 + CFG.lift_height, abs=1e-9)
-    assert tcp_positions(arm, OFFSET)[:, 2].min() >= 0.02 - 1e-5  # never lower than the grasp
+    z_grasp = 0.05 - CFG.grasp_depth  # 3.6 cm (the paper: 3 cm) below the surface point
+    assert descent[-1, 2] == pytest.approx(z_grasp, abs=1e-9)
+    assert descent[0, 2] == pytest.approx(max(z_grasp + CFG.approach_height, CFG.travel_height))
+    assert lift[-1, 2] == pytest.approx(z_grasp + CFG.lift_height, abs=1e-9)
+    assert tcp_positions(arm, OFFSET)[:, 2].min() >= z_grasp - 1e-5  # never lower than the grasp
     # the jaw closes along +-theta (a parallel jaw is symmetric)
     jaw = _jaw_axis(arm.samples[1][1][-1])
     assert abs(abs(jaw @ (math.cos(theta), math.sin(theta), 0.0)) - 1) < 1e-9

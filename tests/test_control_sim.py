@@ -127,3 +127,39 @@ def test_novel_objects_are_graspable_but_not_trivially(world):
     assert all(any(r) for r in results.values()), results
     rate = np.mean([r for rs in results.values() for r in rs])
     assert 0.4 <= rate <= 0.9, results
+
+
+def _grasp_held(world, name, dx, theta, cfg):
+    """Grasp ``name`` (lying at (-0.5, 0), yaw 0) ``dx`` along its x axis from its origin, the
+    top of its bounding box as the surface height; True when it is still in the hand at home."""
+    from pushgrasp.hal.sim.objects import SHAPES
+
+    info = SHAPES[name]
+    world.scene.place([ObjectSpec(name, (0.5, 0.5, 0.5),
+                                  (-0.5, 0.0, info.half_extents[2] + 0.001))])
+    ok = primitives.grasp(world.arm, world.gripper, -0.5 + dx, 0.0, 2 * info.half_extents[2],
+                          theta, world.workspace, cfg)
+    held = bool(ok and _cube_state(world)[2, 3] > world.workspace.z_table + 0.08)
+    world.gripper.open()
+    assert world.scene.check_fault() is None
+    return held
+
+
+def test_round_bodies_stay_in_the_hand_on_the_way_home(world):
+    """The lying bottle (d 6.4 cm) pinched 1.5 cm off its middle: at the paper's 3 cm depth the
+    pads sit 2 mm above its widest point and it is squeezed out on the way home; the default
+    3.6 cm reaches below it and the bottle arrives home in the hand, at any jaw angle tried."""
+    for deg in (-12, 0, 12):
+        assert _grasp_held(world, "bottle", 0.015, math.pi / 2 + math.radians(deg), CFG), deg
+    paper = PrimitiveConfig(grasp_depth=0.03)
+    assert not _grasp_held(world, "bottle", 0.015, math.pi / 2, paper)
+
+
+@pytest.mark.parametrize("name", ["scissors", "fork", "adjustable_wrench"])
+def test_flat_objects_are_pinched_near_the_table(world, name):
+    """6-8 mm thick tools: with the fingertips 2 mm above the table (default) the pads pinch
+    them and lift them home; at 6 mm they cannot hold the scissors at all."""
+    assert _grasp_held(world, name, 0.0, math.pi / 2, CFG)
+    if name == "scissors":
+        assert not _grasp_held(world, name, 0.0, math.pi / 2,
+                               PrimitiveConfig(grasp_min_height=0.006))

@@ -27,12 +27,18 @@ class PrimitiveConfig:
     travel_height: float = 0.15  # the approach point is never lower than this above the table
     lift_height: float = 0.12  # after closing, the fingertips rise this far straight up
     # -- grasp ------------------------------------------------------------------------------------
-    grasp_depth: float = 0.03  # the fingertips go this far below the surface point (paper: 3 cm)
+    # The fingertips go this far below the surface point. The paper says 3 cm; 3.6 cm is the
+    # default because at 3 cm the pads pinch a round body of 6-7 cm (the lying bottle) 2 mm
+    # above its widest point and it is squeezed out on the way home: measured over 126 isolated
+    # grasps of the 17 shapes, 7 dropped at 3 cm, 2 at 3.6 cm (docs/EXPERIMENTS.md). 0.03 is the
+    # paper's value.
+    grasp_depth: float = 0.036
     # Lowest fingertip height of a grasp. VPG stops its RG2 tip point 2 cm above the table, but
-    # that point sits higher up the fingers than the fingertip ends we use as TCP; 6 mm lets the
-    # pads reach flat objects (a 1 cm fork handle, scissors) while clearing the table by far more
-    # than the sim's ~0.3 mm tracking error (raise it for a real cell's calibration error).
-    grasp_min_height: float = 0.006
+    # that point sits higher up the fingers than the fingertip ends we use as TCP. 2 mm lets the
+    # pads pinch flat objects (scissors 7 mm, a fork 6 mm, a wrench 8 mm thick: 24 of 24 isolated
+    # grasps held at 2 mm, 3 of 15 at 6 mm) while clearing the table by far more than the sim's
+    # ~0.3 mm tracking error; primitives=real raises it to 2 cm for a real cell's calibration.
+    grasp_min_height: float = 0.002
     grasp_width: float | None = None  # m the fingers open to before a grasp (None: fully open)
     grasp_force: float = 40.0  # N (RG2 3-40 N; VPG closes at full force)
     # Eq. 42: success if the finger gap after the lift exceeds this (antipodal distance, m).

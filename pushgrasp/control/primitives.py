@@ -6,8 +6,8 @@ along ``theta`` (the end point shortened along the line so it stays in the works
 straight up, go home.
 
 ``grasp(arm, gripper, x, y, z, theta, workspace, cfg) -> bool``: open the fingers, travel above
-the point, descend straight down to ``grasp_depth`` (3 cm) below the surface point ``z`` (never
-lower than ``grasp_min_height`` above the table), close, lift straight up, and report success by
+the point, descend straight down to ``grasp_depth`` (3.6 cm; the paper: 3) below the surface
+point ``z`` (never lower than ``grasp_min_height`` above the table), close, lift straight up, and report success by
 eq. 42: the finger gap after the lift is larger than ``grasp_success_width``. Then go home.
 The gripper stays closed on the object; whoever removes the object opens it.
 

@@ -4,8 +4,8 @@ tcp_offset: [0.0, 0.0, 0.20, 0.0, 0.0, 0.0]  # tool0 -> TCP: x y z (m), rx ry rz
 approach_height: 0.10
 travel_height: 0.15
 lift_height: 0.12
-grasp_depth: 0.03          # paper: 3 cm below the surface point
-grasp_min_height: 0.006
+grasp_depth: 0.036         # paper: 3 cm; 3.6 cm holds round bodies (see PrimitiveConfig)
+grasp_min_height: 0.002    # fingertips 2 mm above the table at the lowest (flat objects)
 grasp_width: null          # null: open fully (RG2 110 mm)
 grasp_force: 40.0
 grasp_success_width: 0.005 # eq. 42 antipodal-distance threshold (m)
