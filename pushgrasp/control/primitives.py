@@ -7,8 +7,9 @@ straight up, go home.
 
 ``grasp(arm, gripper, x, y, z, theta, workspace, cfg) -> bool``: open the fingers, travel above
 the point, descend straight down to ``grasp_depth`` (3.6 cm; the paper: 3) below the surface
-point ``z`` (never lower than ``grasp_min_height`` above the table), close, lift straight up, and report success by
-eq. 42: the finger gap after the lift is larger than ``grasp_success_width``. Then go home.
+point ``z`` (never lower than ``grasp_min_height`` above the table), close, lift straight up,
+and report success by eq. 42: the finger gap after the lift is larger than
+``grasp_success_width``. Then go home.
 The gripper stays closed on the object; whoever removes the object opens it.
 
 ``theta`` is the jaw's closing direction (grasp) or the push direction (push), an angle about
