@@ -69,7 +69,6 @@ class OnlineLearningPolicy:
         agent.cfg = copy.deepcopy(agent.cfg)
         agent.cfg.learning_rate, agent.cfg.lr_decay_at = float(learning_rate), []
         self._trained = {k: v.detach().clone() for k, v in agent.online.state_dict().items()}
-        self._optimizer_defaults = agent.optimizer.state_dict()["param_groups"]
         self._rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
         self._maps: dict | None = None  # online maps of the current state, from the bootstrap
         self.reset()
@@ -79,9 +78,7 @@ class OnlineLearningPolicy:
         a = self.agent
         a.online.load_state_dict(self._trained)
         a.sync_target()
-        a.optimizer.state.clear()
-        for group in a.optimizer.param_groups:
-            group["lr"] = a.cfg.learning_rate
+        a.optimizer.state.clear()  # Agent.learn sets the rate (cfg.learning_rate) at each step
         a.updates, self._maps = 0, None
 
     def __call__(self, hm: Any) -> Decision:
