@@ -27,12 +27,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from pushgrasp.learning.agent import Agent, reward
+from pushgrasp.learning.agent import Agent
 from pushgrasp.learning.config import LearningConfig
+from pushgrasp.learning.trainer import act
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
-
-NO_CHANGE = "no change"  # the reset reason of the single-process loop (learning.trainer)
 
 
 @dataclass
@@ -124,18 +123,11 @@ class ExperienceActor:
         sel = agent.select(state.color, state.height, iteration, self.rng)
         t_net = time.perf_counter() - t0
         action = sel.action
-        outcome = wc.execute(action, state)
-        t0 = time.perf_counter()
-        nxt = wc.observe()
-        changed = bool(outcome.grasp_success) or bool(outcome.executed and change_detected(
-            state, nxt, self.change_cfg))
-        t_perc = time.perf_counter() - t0
-        r = reward(action.primitive, outcome.executed, outcome.grasp_success, changed,
-                   self.cfg.agent, self.cfg.ablation)
-        self.no_change_streak = 0 if changed else self.no_change_streak + 1
-        reason = wc.needs_reset()
-        if reason is None and self.no_change_streak >= tc.no_change_reset:
-            reason = NO_CHANGE
+        acted = act(wc, action, state, change_detected, self.change_cfg, self.cfg,
+                    self.no_change_streak)  # as the trainer judges it
+        outcome, nxt, changed, r = acted.outcome, acted.next_state, acted.changed, acted.reward
+        t_perc, reason = acted.seconds_perception, acted.reset_reason
+        self.no_change_streak = acted.no_change_streak
         done = reason is not None
         t0 = time.perf_counter()
         nv, next_action, _ = agent.bootstrap(nxt.color, nxt.height, done)  # as the trainer

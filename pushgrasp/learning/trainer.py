@@ -72,6 +72,39 @@ LOG_FIELDS = (
 NO_CHANGE = "no change"
 
 
+@dataclass
+class Acted:
+    """What one executed action did: the outcome, s', eq. 45's change, the reward (eqs 42-45),
+    the no-change streak after it and the reset reason (None while the episode goes on)."""
+
+    outcome: Any
+    next_state: Any
+    changed: bool
+    reward: float
+    no_change_streak: int
+    reset_reason: str | None
+    seconds_perception: float
+
+
+def act(workcell: Any, action: Any, state: Any, change_fn: Callable[[Any, Any, Any], bool],
+        change_cfg: ChangeConfig, cfg: LearningConfig, no_change_streak: int) -> Acted:
+    """Execute ``action`` from ``state`` and judge it, as the trainer and the Ray actors do: a
+    successful grasp is a change; ``trainer.no_change_reset`` actions without one reset."""
+    outcome = workcell.execute(action, state)
+    t0 = time.perf_counter()
+    nxt = workcell.observe()
+    changed = bool(outcome.grasp_success) or bool(outcome.executed and change_fn(
+        state, nxt, change_cfg))
+    t_perc = time.perf_counter() - t0
+    r = reward(action.primitive, outcome.executed, outcome.grasp_success, changed, cfg.agent,
+               cfg.ablation)
+    streak = 0 if changed else no_change_streak + 1
+    reason = workcell.needs_reset()
+    if reason is None and streak >= cfg.trainer.no_change_reset:
+        reason = NO_CHANGE
+    return Acted(outcome, nxt, changed, r, streak, reason, t_perc)
+
+
 class RunLog:
     """Append-only per-iteration log, JSONL or CSV, truncatable to a checkpoint on resume."""
 
@@ -255,18 +288,11 @@ class Trainer:
         self._maps = None
         t_select = time.perf_counter() - t0
         action = sel.action
-        outcome = wc.execute(action, state)
-        t0 = time.perf_counter()
-        nxt = wc.observe()
-        changed = bool(outcome.grasp_success) or bool(outcome.executed and self.change_fn(
-            state, nxt, self.change_cfg))
-        t_perc = time.perf_counter() - t0
-        r = reward(action.primitive, outcome.executed, outcome.grasp_success, changed,
-                   self.cfg.agent, self.cfg.ablation)
-        self.no_change_streak = 0 if changed else self.no_change_streak + 1
-        reason = wc.needs_reset()
-        if reason is None and self.no_change_streak >= self.cfg.trainer.no_change_reset:
-            reason = NO_CHANGE
+        acted = act(wc, action, state, self.change_fn, self.change_cfg, self.cfg,
+                    self.no_change_streak)
+        outcome, nxt, changed, r = acted.outcome, acted.next_state, acted.changed, acted.reward
+        t_perc, reason = acted.seconds_perception, acted.reset_reason
+        self.no_change_streak = acted.no_change_streak
         done = reason is not None
 
         t0 = time.perf_counter()
