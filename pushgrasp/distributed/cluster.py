@@ -38,6 +38,17 @@ def start_local(num_cpus: int | None = None) -> None:
     ray.init(num_cpus=num_cpus, include_dashboard=False, logging_level="warning")
 
 
+def kill_actors(handles: list) -> None:
+    """Kill every Ray actor of ``handles``; one already gone is skipped."""
+    import ray
+
+    for h in handles:
+        try:
+            ray.kill(h)
+        except Exception:  # already gone
+            pass
+
+
 def disconnect(started: bool) -> None:
     """Shut Ray down if :func:`connect` started it."""
     if started:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-from pushgrasp.distributed.cluster import check_capacity, connect, disconnect
+from pushgrasp.distributed.cluster import check_capacity, connect, disconnect, kill_actors
 from pushgrasp.distributed.config import RayConfig
 
 RETRIES = 2  # restarts of a dead worker, and retries of its item
@@ -58,13 +58,7 @@ class WorkerPool:
         return self._pool.map(lambda actor, item: actor.run.remote(item), list(items))
 
     def close(self) -> None:
-        import ray
-
-        for a in self._actors:
-            try:
-                ray.kill(a)
-            except Exception:  # already gone
-                pass
+        kill_actors(self._actors)
         self._actors = []
         disconnect(self._started)
         self._started = False

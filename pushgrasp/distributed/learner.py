@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from pushgrasp.distributed.actor import ExperienceActor, Transition, net_arrays
-from pushgrasp.distributed.cluster import check_capacity, connect, disconnect
+from pushgrasp.distributed.cluster import check_capacity, connect, disconnect, kill_actors
 from pushgrasp.distributed.config import LearnerConfig, RayConfig, apex_epsilon
 from pushgrasp.learning.config import LearningConfig
 from pushgrasp.learning.trainer import LOG_FIELDS, Trainer
@@ -293,13 +293,7 @@ class ApeXTrainer(Trainer):
 
     # -- the end ----------------------------------------------------------------------------
     def _shutdown(self) -> None:
-        import ray
-
-        for h in self._handles:
-            try:
-                ray.kill(h)
-            except Exception:  # already dead
-                pass
+        kill_actors(self._handles)
         self._handles = []
         self._pending = {}
         disconnect(self._started_ray)
