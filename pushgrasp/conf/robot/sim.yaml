@@ -32,6 +32,7 @@ gripper:
   max_force: 40.0           # N
   default_force: 40.0       # N
   closing_speed: 0.5        # m/s of the jaw gap
+  servo_lead: 0.012         # m the servo target may lead the fingers (0: free ramp, fingers snap shut)
   finger_friction: 1.0
   detect_width: 0.005       # m, eq. 42 threshold on the closed gap
   settle_timeout: 1.0       # s (simulated)

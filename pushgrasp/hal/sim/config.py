@@ -50,6 +50,9 @@ class ArmConfig:
     settle_timeout: float = 1.0  # s of simulated time after the trajectory before HardwareTimeout
 
 
+FINGER_SERVO_KP = 5000.0  # N/m, the position servo of each RG2 finger (model.py)
+
+
 @dataclass
 class GripperConfig:
     max_width: float = 0.110  # m, RG2 stroke 0-110 mm
@@ -58,6 +61,14 @@ class GripperConfig:
     default_force: float = 40.0  # N, VPG closes the RG2 at full force
     closing_speed: float = 0.5  # m/s of the jaw gap at the servo's speed limit (sim is faster than
     # the real RG2's ~0.15 m/s; config so a slower, more realistic close can be chosen)
+    # m: the servo's commanded half gap never leads the fingers' actual half gap by more than
+    # this, so a finger freed by an object slipping out of the squeeze jumps at most this far
+    # before it is back on the closing_speed ramp, as on the speed-controlled RG2; it must let
+    # the servo reach max_force (servo_lead * FINGER_SERVO_KP >= 1.2 max_force). 0: the
+    # commanded gap ramps to closed behind a blocked finger, which then springs the whole way
+    # shut at the force limit and flings the slipping object (measured: 39 of 480 off-centre
+    # grasps threw an object > 10 cm, 14 with 0.012; docs/EXPERIMENTS.md section 10).
+    servo_lead: float = 0.012
     finger_friction: float = 1.0  # sliding friction of the finger pads
     detect_width: float = 0.005  # m: a closed gap above this means an object is between the pads
     settle_timeout: float = 1.0  # s of simulated time allowed for an open/close
@@ -144,6 +155,10 @@ def validate(cfg: SimConfig) -> None:
     if not 0 < g.min_force <= g.default_force <= g.max_force:
         raise ValueError("robot.gripper forces must satisfy 0 < min_force <= default_force <= "
                          f"max_force, got {g.min_force}, {g.default_force}, {g.max_force}")
+    if g.servo_lead < 0 or 0 < g.servo_lead * FINGER_SERVO_KP < 1.2 * g.max_force:
+        raise ValueError(f"robot.gripper.servo_lead must be 0 (off) or at least "
+                         f"{1.2 * g.max_force / FINGER_SERVO_KP:.4f} m so the finger servos reach "
+                         f"max_force {g.max_force} N, got {g.servo_lead}")
     if c.width <= 0 or c.height <= 0 or c.fy <= 0:
         raise ValueError(f"robot.camera width/height/fy must be > 0, got {c.width}, {c.height}, "
                          f"{c.fy}")

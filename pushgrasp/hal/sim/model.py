@@ -50,7 +50,7 @@ import mujoco
 import numpy as np
 
 from pushgrasp.hal.interfaces import HardwareError
-from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.hal.sim.config import FINGER_SERVO_KP, SimConfig
 from pushgrasp.kinematics.dynamics import ur5_urdf_path
 from pushgrasp.workspace import Workspace
 
@@ -215,7 +215,7 @@ def _add_rg2(spec: mujoco.MjSpec, cfg: SimConfig) -> None:
         act.name = act_name
         act.target = joint_name
         act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-        act.set_to_position(kp=5000.0, kv=60.0)
+        act.set_to_position(kp=FINGER_SERVO_KP, kv=60.0)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [-0.02, half_range]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE

@@ -102,9 +102,13 @@ class SimWorld:
         self._scratch = mujoco.MjData(m)
         self._Ma = np.zeros(m.nv)
         self._arm_target = (np.zeros(6), np.zeros(6), np.zeros(6))
-        self._grip_ctrl = float(m.actuator_ctrlrange[self.finger_act[0], 1])
-        self._grip_goal = self._grip_ctrl
+        open_half = float(m.actuator_ctrlrange[self.finger_act[0], 1])
+        self._grip_ctrl = [open_half, open_half]  # each finger's commanded half gap
+        self._grip_goal = open_half
         self._grip_rate = 0.0
+        self._grip_lead = float(self.cfg.gripper.servo_lead)
+        self._finger_servos = [(int(q), int(a)) for q, a in zip(self.finger_qpos, self.finger_act,
+                                                                strict=True)]
         self._warnings0 = np.array([w.number for w in self.data.warning])
         self.fatal_error: str | None = None
         self._dirty = True
@@ -119,7 +123,8 @@ class SimWorld:
         d.qpos[self.finger_qpos] = half
         d.qvel[self.finger_dof] = 0.0
         self._arm_target = (home.copy(), np.zeros(6), np.zeros(6))
-        self._grip_ctrl = self._grip_goal = half
+        self._grip_ctrl = [half, half]
+        self._grip_goal = half
         self._grip_rate = 0.0
         d.ctrl[self.finger_act] = half
         d.ctrl[:6] = 0.0
@@ -137,11 +142,11 @@ class SimWorld:
         self._grip_goal = float(np.clip(half_gap, lo, hi))
         self._grip_rate = float(rate)
         # restart the ramp from where the fingers are (never jump the servo target)
-        self._grip_ctrl = float(np.clip(self.data.qpos[self.finger_qpos].mean(), lo, hi))
+        self._grip_ctrl = [float(np.clip(q, lo, hi)) for q in self.data.qpos[self.finger_qpos]]
         self.data.ctrl[self._finger_act_slice] = self._grip_ctrl
 
     def gripper_ramp_done(self) -> bool:
-        return self._grip_ctrl == self._grip_goal
+        return self._grip_ctrl[0] == self._grip_ctrl[1] == self._grip_goal
 
     def set_gripper_force(self, force: float) -> None:
         self.model.actuator_forcerange[self.finger_act] = [-float(force), float(force)]
@@ -185,16 +190,22 @@ class SimWorld:
         m, d = self.model, self.data
         mujoco.mj_step1(m, d)
         d.ctrl[:6] = self._arm_torque()
-        goal = self._grip_goal
-        if self._grip_ctrl != goal:
+        goal, ctrl, lead = self._grip_goal, self._grip_ctrl, self._grip_lead
+        if ctrl[0] != goal or ctrl[1] != goal:
             delta = self._grip_rate * m.opt.timestep
-            if abs(goal - self._grip_ctrl) <= delta:
-                self._grip_ctrl = goal
-            elif goal > self._grip_ctrl:
-                self._grip_ctrl += delta
-            else:
-                self._grip_ctrl -= delta
-            d.ctrl[self._finger_act_slice] = self._grip_ctrl
+            for i, (adr, act) in enumerate(self._finger_servos):
+                c = ctrl[i]
+                if abs(goal - c) <= delta:
+                    c = goal
+                elif goal > c:
+                    c += delta
+                else:
+                    c -= delta
+                if lead > 0.0:  # never more than `lead` ahead of the finger (GripperConfig)
+                    q = d.qpos[adr]
+                    c = min(max(c, q - lead), q + lead)
+                ctrl[i] = c
+                d.ctrl[act] = c
         mujoco.mj_step2(m, d)
         self._dirty = True
         if self.after_step is not None:
