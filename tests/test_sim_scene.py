@@ -192,3 +192,34 @@ def test_a_mujoco_fatal_error_becomes_a_recoverable_fault(monkeypatch):
     monkeypatch.undo()
     world.scene.recover()
     assert world.scene.check_fault() is None and len(world.scene.live_objects()) == 3
+
+
+def test_a_fault_while_the_drop_settles_drops_the_scene_again(monkeypatch):
+    """A block landing hard on the pile can overlap another past ``fault_penetration`` for a
+    step; the settle stops there with objects still falling. ``reset`` must not hand such a
+    scene to the first action: it drops again until a settle ends without a fault."""
+    from pushgrasp.hal.sim.scene import Scene
+
+    w = SimWorld(SimConfig(), seed=0)
+    real = Scene.check_fault
+    calls = {"faults_left": 1, "builds": 0}
+
+    def check_fault(self):
+        if calls["faults_left"] and self._world.data.time > 0.05:
+            calls["faults_left"] -= 1
+            return "deep penetration: object_1_0 and object_0_0 overlap by 42.0 mm"
+        return real(self)
+
+    real_build = Scene._build
+
+    def build(self, *args, **kwargs):
+        calls["builds"] += 1
+        return real_build(self, *args, **kwargs)
+
+    monkeypatch.setattr(Scene, "check_fault", check_fault)
+    monkeypatch.setattr(Scene, "_build", build)
+    w.scene.reset(4, rng=np.random.default_rng(0))
+    assert calls["builds"] == 2  # dropped again after the fault
+    assert w.scene.settle_fault is None and w.scene.settled
+    assert w.scene.window_speeds(0.1).max() < w.cfg.scene.settle_speed
+    assert w.scene.count_in_workspace() == 4

@@ -48,6 +48,9 @@ PARK_X = 2.0  # m: removed objects are parked on the table plane from here on, f
 _BAD_STATE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
 
 
+DROP_ATTEMPTS = 3  # random drops tried when a fault cuts the settle short
+
+
 @dataclass
 class SceneObject:
     """One object of the current scene."""
@@ -110,6 +113,7 @@ class Scene:
         self.last_fault: str | None = None
         self.settled: bool = True
         self.settle_time: float = 0.0
+        self.settle_fault: str | None = None  # the fault that cut the last settle short, if any
         self._last: tuple[str, Any] = ("reset", 0)
         self._watch: tuple[list[SceneObject], np.ndarray] | None = None
 
@@ -134,7 +138,15 @@ class Scene:
         rng = self._world.rng if rng is None else rng
         _, random_specs = self._library()
         specs = list(random_specs(n, rng, self._world.workspace)) if n else []
-        self._build(specs, drop=True, rng=rng)
+        for attempt in range(1, DROP_ATTEMPTS + 1):
+            self._build(specs, drop=True, rng=rng)
+            if self.settle_fault is None:
+                break
+            # blocks landing on the pile can overlap past fault_penetration for a step: the
+            # settle stopped with objects still in the air, which would fall (or out of the
+            # workspace) during the first action; drop them all again
+            log.warning("scene: %s while %d dropped objects settled (attempt %d of %d); "
+                        "dropping them again", self.settle_fault, n, attempt, DROP_ATTEMPTS)
         self._last = ("reset", n)
 
     def place(self, specs: Sequence[Any], settle: bool = True) -> None:
@@ -331,18 +343,22 @@ class Scene:
         """Step (arm holding still) until every object moves slower than ``scene.settle_speed``
         averaged over 0.1 s windows (contact chatter of a resting block reaches a few mm/s for
         a step or two and averages out; creep does not); True if that happened within
-        ``max_time`` (default ``scene.settle_max_time``) s."""
+        ``max_time`` (default ``scene.settle_max_time``) s. A fault stops it early (False, the
+        fault in ``settle_fault``)."""
         w = self._world
         s = w.cfg.scene
         max_time = s.settle_max_time if max_time is None else float(max_time)
         t0 = w.data.time
         ok = False
+        self.settle_fault = None
         while w.data.time - t0 < max_time - 1e-9:
             try:
                 speeds = self.window_speeds(0.1)
-            except SimulationFault:
-                break  # reported by check_fault(); recover() rebuilds the scene
-            if self.check_fault() is not None:
+            except SimulationFault as exc:
+                self.settle_fault = str(exc)  # recover() rebuilds the scene
+                break
+            self.settle_fault = self.check_fault()
+            if self.settle_fault is not None:
                 break
             if w.data.time - t0 >= s.settle_min_time and (speeds.max(initial=0.0)
                                                           < s.settle_speed):
