@@ -223,3 +223,17 @@ def test_a_fault_while_the_drop_settles_drops_the_scene_again(monkeypatch):
     assert w.scene.settle_fault is None and w.scene.settled
     assert w.scene.window_speeds(0.1).max() < w.cfg.scene.settle_speed
     assert w.scene.count_in_workspace() == 4
+
+
+def test_out_margin_keeps_an_object_just_past_the_edge_in_play():
+    """``scene.out_margin``: a cube whose centre lies 5 mm past the edge (still half in the
+    heightmap) stays in play with a 1 cm margin and is out with none; 2 cm past is out."""
+    for margin, x, inside in ((0.0, -0.729, False), (0.01, -0.729, True), (0.01, -0.744, False)):
+        world = SimWorld(SimConfig(scene={"out_margin": margin}), seed=0)
+        world.scene.place([ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025))])
+        world.data.qpos[world.scene.objects[0].qpos_adr] = x  # x_min = -0.724
+        world.scene.settle()
+        assert (world.scene.count_in_workspace() == 1) is inside, (margin, x)
+        assert (world.scene.objects_out() == []) is inside
+    with pytest.raises(ValueError, match="out_margin"):
+        SimConfig(scene={"out_margin": -0.01})

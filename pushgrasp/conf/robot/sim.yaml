@@ -59,6 +59,7 @@ scene:
   settle_speed: 0.001       # m/s
   settle_min_time: 0.3      # s
   settle_max_time: 8.0      # s
+  out_margin: 0.0           # m past the edge an object centre may lie and stay in play (VPG-like: 0.01)
   lifted_height: 0.08       # m
   fault_speed: 10.0         # m/s
   max_overlap: 0.003        # m: a placed test case overlapping more than this is an error

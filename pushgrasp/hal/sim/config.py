@@ -103,6 +103,10 @@ class SceneConfig:
     settle_speed: float = 0.001  # m/s: settled when every object is slower than this
     settle_min_time: float = 0.3  # s simulated before settling is tested
     settle_max_time: float = 8.0  # s simulated at most (dense piles can creep for 4-6 s)
+    # m: an object counts as out of the workspace once its centre lies this far outside the box
+    # (0: as soon as it crosses the edge); 0.01 keeps an object that is still half in the
+    # heightmap in play, as VPG, which ends a run from the heightmap, would (EXPERIMENTS.md 11)
+    out_margin: float = 0.0
     lifted_height: float = 0.08  # m above the table: an object this high is "lifted" (removed)
     fault_speed: float = 10.0  # m/s: an object faster than this is an exploding simulation
     max_overlap: float = 0.003  # m: a placed test case overlapping more than this is an error
@@ -173,3 +177,7 @@ def validate(cfg: SimConfig) -> None:
         raise ValueError("robot.scene.table_size and table_center need 2 values (x, y)")
     if s.settle_max_time <= 0 or s.settle_speed <= 0:
         raise ValueError("robot.scene.settle_max_time and settle_speed must be > 0")
+    if not 0 <= s.out_margin <= 0.05:
+        raise ValueError(f"robot.scene.out_margin must be in [0, 0.05] m (how far past the "
+                         f"workspace edge an object's centre may lie and stay in play), got "
+                         f"{s.out_margin}")

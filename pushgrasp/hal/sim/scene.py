@@ -429,12 +429,15 @@ class Scene:
         return {o.name: d.qpos[o.qpos_adr:o.qpos_adr + 3].copy() for o in self.live_objects()}
 
     def in_workspace(self) -> list[str]:
-        """Names of the objects whose centre lies inside the workspace box: over its x-y square,
-        above the table surface and below its ceiling (``z_table + z_max``). An object that
-        fell through the table or was thrown above the ceiling is not inside."""
+        """Names of the objects whose centre lies inside the workspace box: over its x-y square
+        (grown by ``scene.out_margin``), above the table surface and below its ceiling
+        (``z_table + z_max``). An object that fell through the table or was thrown above the
+        ceiling is not inside."""
         ws = self._world.workspace
+        grow = -float(self._world.cfg.scene.out_margin)
         return [n for n, c in self._centres().items()
-                if ws.contains(c[0], c[1]) and ws.z_table <= c[2] <= ws.z_table + ws.z_max]
+                if ws.contains(c[0], c[1], margin=grow)
+                and ws.z_table <= c[2] <= ws.z_table + ws.z_max]
 
     def count_in_workspace(self) -> int:
         return len(self.in_workspace())
