@@ -67,7 +67,7 @@ class GripperConfig:
     # the servo reach max_force (servo_lead * FINGER_SERVO_KP >= 1.2 max_force). 0: the
     # commanded gap ramps to closed behind a blocked finger, which then springs the whole way
     # shut at the force limit and flings the slipping object (measured: 39 of 480 off-centre
-    # grasps threw an object > 10 cm, 14 with 0.012; docs/EXPERIMENTS.md section 10).
+    # grasps threw an object > 10 cm, 11 with 0.012; docs/EXPERIMENTS.md section 10).
     servo_lead: float = 0.012
     finger_friction: float = 1.0  # sliding friction of the finger pads
     detect_width: float = 0.005  # m: a closed gap above this means an object is between the pads

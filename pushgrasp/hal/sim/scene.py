@@ -143,10 +143,11 @@ class Scene:
             if self.settle_fault is None:
                 break
             # blocks landing on the pile can overlap past fault_penetration for a step: the
-            # settle stopped with objects still in the air, which would fall (or out of the
-            # workspace) during the first action; drop them all again
-            log.warning("scene: %s while %d dropped objects settled (attempt %d of %d); "
-                        "dropping them again", self.settle_fault, n, attempt, DROP_ATTEMPTS)
+            # settle stopped with objects still in the air, which would go on falling (some out
+            # of the workspace) during the first action; drop them all again
+            then = "dropping them again" if attempt < DROP_ATTEMPTS else "keeping this drop"
+            log.warning("scene: %s while %d dropped objects settled (attempt %d of %d); %s",
+                        self.settle_fault, n, attempt, DROP_ATTEMPTS, then)
         self._last = ("reset", n)
 
     def place(self, specs: Sequence[Any], settle: bool = True) -> None:
