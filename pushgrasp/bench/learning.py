@@ -19,7 +19,10 @@ Rows (both presets, 224 x 224 heightmaps, 36 rotations, both networks):
 - peak memory (RSS) of a training process holding 3,000 transitions in replay that runs
   iterations and writes a checkpoint (a fresh subprocess, so nothing else is counted), and the
   same process's iterations broken down (sim, perception, select, label, update: the trainer's
-  log fields) after one untimed warm-up iteration. Its workcell is the synthetic one
+  log fields) after one untimed warm-up iteration; for the paper preset also the iteration with
+  ``agent.future_value=double`` (the shipped recipe's labels), where the next selection reuses
+  the online maps of s' that the label computed, so an iteration runs one full network pass
+  fewer. Its workcell is the synthetic one
   (``learning.synthetic``; ``suite=sim`` times the MuJoCo primitives), and its replayed labels
   are stale, as after every target sync of a long run.
 
@@ -215,15 +218,18 @@ def vpg_light_seconds(cfg: ModelConfig, quick: bool) -> float:
     return seconds_per_call(loop, repeat=1 if quick else 3, warmup=1)
 
 
-def memory_run(preset: str, transitions: int, iterations: int, warmup: int = 1) -> dict:
+def memory_run(preset: str, transitions: int, iterations: int, warmup: int = 1,
+               future_value: str = "target_max") -> dict:
     """Fill replay with ``transitions`` chained synthetic transitions, train ``warmup`` untimed
     and ``iterations`` timed iterations, write a checkpoint; report peak RSS and the mean
-    seconds per phase of the timed iterations. Run in a fresh process (see ``run``)."""
+    seconds per phase of the timed iterations. Run in a fresh process (see ``run``).
+    ``future_value``: the label's future term (``agent.future_value``)."""
     import resource
 
     cfg = presets()[preset]
     with tempfile.TemporaryDirectory() as d:
-        lc = LearningConfig(model=cfg, replay=ReplayConfig(capacity=10000),
+        lc = LearningConfig(model=cfg, agent=AgentConfig(future_value=future_value),
+                            replay=ReplayConfig(capacity=10000),
                             trainer=TrainerConfig(iterations=transitions + iterations, run_dir=d,
                                                   checkpoint_every=10**9))
         wc = SyntheticWorkcell(size=224, n_objects=10, seed=0)
@@ -265,9 +271,11 @@ def Trainer_(lc, wc):  # noqa: N802 - imported late: trainer imports perception
     return Trainer(lc, wc)
 
 
-def _memory_subprocess(preset: str, transitions: int, iterations: int) -> dict:
+def _memory_subprocess(preset: str, transitions: int, iterations: int,
+                       future_value: str = "target_max") -> dict:
     code = (f"import json; from pushgrasp.bench.learning import memory_run; "
-            f"print('RESULT', json.dumps(memory_run({preset!r}, {transitions}, {iterations})))")
+            f"print('RESULT', json.dumps(memory_run({preset!r}, {transitions}, {iterations}, "
+            f"future_value={future_value!r})))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=1800)
     for line in out.stdout.splitlines():
@@ -365,6 +373,14 @@ def run(quick: bool = False) -> list[Measurement]:
                 rows.append(Measurement(SUITE, f"{name}: iteration breakdown: {phase}",
                                         mem["phases"][phase], "s",
                                         note="synthetic workcell" if phase == "sim" else ""))
+            if name == "paper":  # the shipped recipe's labels: one network pass fewer
+                dbl = _memory_subprocess(name, 3000, iters, future_value="double")
+                rows.append(at_most(SUITE, f"{name}: one training iteration, "
+                                    "agent.future_value=double", dbl["iteration_s"], "s", limit,
+                                    "the next selection reuses the online maps of s'; select "
+                                    f"{dbl['phases']['select']:.2f} s, label "
+                                    f"{dbl['phases']['label']:.2f} s, update "
+                                    f"{dbl['phases']['update']:.2f} s"))
     return rows
 
 
