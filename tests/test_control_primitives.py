@@ -27,6 +27,7 @@ class FakeArm(Arm):
         self.log = [] if log is None else log
         self.trajectories = []
         self.samples = []  # per trajectory: (t, q, qd, qdd)
+        self.guarded = []  # per trajectory: run with stop_on_contact
         self.dt = dt
         if joint_limits is not None:
             self.joint_limits = np.asarray(joint_limits, dtype=float)
@@ -51,7 +52,8 @@ class FakeArm(Arm):
     def tcp_pose(self):
         return dh.fk(self.q)
 
-    def execute(self, trajectory):
+    def execute(self, trajectory, stop_on_contact=False):
+        self.guarded.append(stop_on_contact)
         T = float(trajectory.duration)
         t = np.append(np.arange(0.0, T, self.dt), T)
         out = [trajectory.at(float(x)) for x in t]
@@ -319,7 +321,7 @@ class BlockingArm(FakeArm):
         self.block_at = block_at
         self.calls = 0
 
-    def execute(self, trajectory):
+    def execute(self, trajectory, stop_on_contact=False):
         self.calls += 1
         if self.calls == self.block_at:
             self.q = np.asarray(trajectory.at(0.5 * trajectory.duration)[0])
@@ -347,6 +349,17 @@ def test_push_stroke_blocked_reports_the_distance_done():
     assert res.end[0] == pytest.approx(-0.5 + res.length) and res.end[1] == pytest.approx(0.0)
     assert log == ["close", "execute", "execute", "blocked", "execute", "execute"]
     assert tcp_positions(arm, OFFSET, 2)[-1, 2] == pytest.approx(0.02 + CFG.push_retreat_height)
+
+
+def test_only_the_descents_are_guarded_moves():
+    """The descents onto clutter ask the arm to stop on contact; travel, the push stroke (which
+    must push), the lift and the way home do not."""
+    arm, gripper = FakeArm(), FakeGripper(0.05)
+    primitives.grasp(arm, gripper, -0.5, 0.0, 0.05, 0.3, WS, CFG)
+    assert arm.guarded == [False, True, False, False]  # approach, descend, lift, home
+    arm, gripper = FakeArm(), FakeGripper(0.0)
+    primitives.push(arm, gripper, -0.5, 0.0, 0.02, 0.3, WS, CFG)
+    assert arm.guarded == [False, True, False, False, False]  # approach, descend, stroke, up, home
 
 
 def test_free_space_moves_never_dip_below_their_end_points():

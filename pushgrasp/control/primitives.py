@@ -239,19 +239,24 @@ def plan_push(q_now: np.ndarray, x: float, y: float, z: float, theta: float,
 # --------------------------------------------------------------------------------------------
 
 
-def _run(arm: Arm, segment: _Segment) -> None:
-    if segment.trajectory is not None:
+def _run(arm: Arm, segment: _Segment, stop_on_contact: bool = False) -> None:
+    if segment.trajectory is None:
+        return
+    if stop_on_contact:
+        arm.execute(segment.trajectory, stop_on_contact=True)
+    else:
         arm.execute(segment.trajectory)
 
 
 def _run_guarded(arm: Arm, segment: _Segment, cfg: PrimitiveConfig, limits: np.ndarray,
-                 z_retreat: float) -> bool:
+                 z_retreat: float, stop_on_contact: bool = False) -> bool:
     """Run a motion that an object may block (a descent onto clutter, a push stroke).
 
-    If the arm cannot reach the end (``HardwareTimeout``: it stalled against something), back
-    off straight up to ``z_retreat`` and return False; True if the motion completed."""
+    If the arm cannot reach the end (``HardwareTimeout``: it stalled against something, or
+    ``ContactStop`` where ``stop_on_contact`` asks the arm for a guarded move: the descents),
+    back off straight up to ``z_retreat`` and return False; True if the motion completed."""
     try:
-        _run(arm, segment)
+        _run(arm, segment, stop_on_contact)
         return True
     except HardwareTimeout:
         q = arm.joint_positions()
@@ -292,7 +297,7 @@ def grasp(arm: Arm, gripper: Gripper, x: float, y: float, z: float, theta: float
     _open_for_grasp(gripper, cfg)
     _run(arm, plan.approach)
     z_above = float(plan.approach_height)
-    if not _run_guarded(arm, plan.descend, cfg, limits, z_above):
+    if not _run_guarded(arm, plan.descend, cfg, limits, z_above, stop_on_contact=True):
         _go_home(arm, cfg, limits)  # the fingers landed on an object: a failed grasp
         return False
     try:
@@ -320,7 +325,7 @@ def push(arm: Arm, gripper: Gripper, x: float, y: float, z: float, theta: float,
     _run(arm, plan.approach)
     res = plan.result
     z_retreat = res.start[2] + cfg.push_retreat_height
-    if not _run_guarded(arm, plan.descend, cfg, limits, z_retreat):
+    if not _run_guarded(arm, plan.descend, cfg, limits, z_retreat, stop_on_contact=True):
         result = replace(res, end=res.start, length=0.0, blocked=True)
     elif not _run_guarded(arm, plan.push, cfg, limits, z_retreat):
         T = tcp_from_tool0(dh.fk(arm.joint_positions()), cfg)

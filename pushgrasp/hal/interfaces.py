@@ -33,6 +33,11 @@ class HardwareTimeout(HardwareError):
     """A device did not answer, or a motion did not finish, within its time bound."""
 
 
+class ContactStop(HardwareTimeout):
+    """A motion run with ``stop_on_contact`` met resistance and stopped short of its end; the
+    arm holds where it stopped. A ``HardwareTimeout``: the motion did not finish."""
+
+
 class ProtectiveStop(HardwareError):
     """The robot is in a protective or emergency stop (or not running a program).
 
@@ -168,8 +173,12 @@ class Arm(Device):
         (RG2 fingertips) are applied by ``control``, not here."""
 
     @abc.abstractmethod
-    def execute(self, trajectory: JointTrajectory) -> None:
+    def execute(self, trajectory: JointTrajectory, stop_on_contact: bool = False) -> None:
         """Track ``trajectory`` and return when it is finished and the arm has settled.
+
+        ``stop_on_contact``: a guarded move (a descent onto clutter): stop where the arm is as
+        soon as the tool meets more than the device's contact force threshold and raise
+        ``ContactStop``; a device whose threshold is 0 (off) runs it as an ordinary motion.
 
         Raises ``OutOfWorkspace`` before moving if any sample violates the joint limits,
         ``HardwareTimeout`` if the motion does not complete, ``ProtectiveStop`` on a stop."""

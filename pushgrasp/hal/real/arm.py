@@ -189,7 +189,13 @@ class UR5Arm(SharedConnectionDevice, Arm):
                 prev = i
         return lines
 
-    def execute(self, trajectory: JointTrajectory) -> None:
+    def execute(self, trajectory: JointTrajectory, stop_on_contact: bool = False) -> None:
+        """Send ``trajectory`` (module docstring) and wait until the arm rests at its end.
+
+        ``stop_on_contact`` is accepted and not acted on: this adapter has no contact guard
+        (the simulation's ``robot.arm.contact_stop_force`` has no real-robot counterpart yet),
+        so a guarded descent runs as an ordinary motion, as ``Arm.execute`` allows for a device
+        whose threshold is off."""
         self._require()
         conn = self.connection
         conn.guard.require_clear()

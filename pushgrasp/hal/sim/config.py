@@ -48,6 +48,10 @@ class ArmConfig:
     settle_tolerance: float = 0.0002  # rad, max |q - q_final| accepted at the end (~0.15 mm TCP)
     settle_velocity: float = 0.01  # rad/s
     settle_timeout: float = 1.0  # s of simulated time after the trajectory before HardwareTimeout
+    # N: a motion run with ``stop_on_contact`` (the primitives' descents) stops where it is as
+    # soon as the contact force on the gripper exceeds this, as a guarded move on the real arm
+    # does; 0: it presses on to the end and stalls there (up to the joint torque limits)
+    contact_stop_force: float = 0.0
 
 
 FINGER_SERVO_KP = 5000.0  # N/m, the position servo of each RG2 finger (model.py)

@@ -29,6 +29,7 @@ from pushgrasp.hal.interfaces import (
     Arm,
     Camera,
     CameraIntrinsics,
+    ContactStop,
     Gripper,
     HardwareError,
     HardwareTimeout,
@@ -149,8 +150,12 @@ class SimArm(_SimDevice, Arm):
         return self._world.model.jnt_range[self._world.arm_joint_ids].copy()
 
     # -- motion ---------------------------------------------------------------------------
-    def execute(self, trajectory: JointTrajectory) -> None:
+    def execute(self, trajectory: JointTrajectory, stop_on_contact: bool = False) -> None:
         """Track ``trajectory`` at the physics rate, then hold its end until settled.
+
+        ``stop_on_contact`` with ``arm.contact_stop_force > 0``: after each step the net contact
+        force on the gripper is read (``SimWorld.gripper_contact_force``); above the threshold
+        the arm holds the joints it has reached, settles there and ``ContactStop`` is raised.
 
         Raises ``OutOfWorkspace`` (nothing moves) if a sample leaves the joint limits,
         ``HardwareTimeout`` if the arm does not settle within ``arm.settle_timeout`` s (simulated)
@@ -180,23 +185,33 @@ class SimArm(_SimDevice, Arm):
             )
         qs = np.empty((n, 6))
         qpos = w.data.qpos
+        a = w.cfg.arm
+        stop_force = float(a.contact_stop_force) if stop_on_contact else 0.0
+        contact = None
         for k in range(n):
             w._arm_target = (q_d[k], qd_d[k], qdd_d[k])
             w.step_once()
             qs[k] = qpos[:6]
             if k % 50 == 49:
                 w.raise_on_fault()
+            if stop_force > 0.0:
+                force = w.gripper_contact_force()
+                if force > stop_force:
+                    contact = (min((k + 1) * dt, duration), force)
+                    qs, q_d = qs[:k + 1], np.concatenate([q_d[:k + 1], qpos[None, :6]])
+                    break
         max_joint, max_tcp = _tracking_errors(w, q_d[1:], qs)
-        # settle on the final sample
-        a = w.cfg.arm
-        w.set_arm_target(q_d[-1], np.zeros(6), np.zeros(6))
+        # settle on the final sample (where the arm stopped, after a contact)
+        w.set_arm_target(q_d[-1].copy(), np.zeros(6), np.zeros(6))
         settle_steps = 0
         max_settle = int(np.ceil(a.settle_timeout / dt))
         while True:
             q = w.data.qpos[w.arm_qpos]
             qd = w.data.qvel[w.arm_dof]
             final = float(np.abs(q_d[-1] - q).max())
-            if final <= a.settle_tolerance and float(np.abs(qd).max()) <= a.settle_velocity:
+            resting = float(np.abs(qd).max()) <= a.settle_velocity
+            # after a contact stop the arm rests against the obstacle, short of its hold target
+            if resting and (final <= a.settle_tolerance or contact is not None):
                 break
             if settle_steps >= max_settle:
                 w.raise_on_fault()
@@ -211,7 +226,11 @@ class SimArm(_SimDevice, Arm):
             settle_steps += 1
         w.raise_on_fault()
         self._record(TrackingReport(max_joint, max_tcp, final, duration, settle_steps * dt,
-                                    n + settle_steps))
+                                    len(qs) + settle_steps))
+        if contact is not None:
+            raise ContactStop(f"stopped on contact {contact[0]:.3f} s into a {duration:.3f} s "
+                              f"motion: {contact[1]:.1f} N on the gripper (threshold "
+                              f"robot.arm.contact_stop_force={stop_force:g} N)")
 
     def _record(self, report: TrackingReport) -> None:
         self.last_tracking = report

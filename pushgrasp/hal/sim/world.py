@@ -21,6 +21,7 @@ from pushgrasp.hal.sim.model import (
     CAMERA_NAME,
     FINGER_ACTUATORS,
     FINGER_JOINTS,
+    GRIPPER_BODY,
     TOOL0_BODY,
     SimulationFault,
     SpecHook,
@@ -77,6 +78,9 @@ class SimWorld:
         self.finger_dof = m.jnt_dofadr[fj].copy()
         self.finger_act = np.array([m.actuator(n).id for n in FINGER_ACTUATORS])
         self.tool0_id = m.body(TOOL0_BODY).id
+        grip = m.body(GRIPPER_BODY).id
+        self.gripper_body_ids = np.array([b for b in range(m.nbody)
+                                          if _has_ancestor(m, b, grip)], dtype=int)
         self.tcp_site_id = m.site("rg2_tcp").id
         self.camera_id = m.camera(CAMERA_NAME).id
         # the arm's coordinates are the first six of the tree (contiguous): slices are cheaper
@@ -216,6 +220,13 @@ class SimWorld:
         for _ in range(int(n)):
             self.step_once()
 
+    def gripper_contact_force(self) -> float:
+        """Magnitude (N) of the net contact force on the RG2 (housing and fingers) at the last
+        step: what a guarded move reads (the real arm estimates it at the tool flange)."""
+        m, d = self.model, self.data
+        mujoco.mj_rnePostConstraint(m, d)
+        return float(np.linalg.norm(d.cfrc_ext[self.gripper_body_ids, 3:].sum(axis=0)))
+
     def tcp_points(self, q: np.ndarray) -> np.ndarray:
         """Fingertip-centre positions (N, 3) in base for arm joint vectors ``q`` (N, 6), from the
         simulator's own kinematics (fingers as they are now)."""
@@ -247,3 +258,12 @@ class SimWorld:
         fault = self.scene.check_fault()
         if fault is not None:
             raise SimulationFault(f"simulation fault: {fault}; call world.scene.recover()")
+
+
+def _has_ancestor(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    """True if ``ancestor`` is ``body`` or lies on its path to the world body."""
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = int(model.body_parentid[body])
+    return ancestor == 0
