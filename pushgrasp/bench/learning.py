@@ -244,8 +244,13 @@ def memory_run(preset: str, transitions: int, iterations: int, warmup: int = 1,
             out = wc.execute(a, s)
             s2 = wc.observe()
             reset = wc.needs_reset() is not None
+            # double: a real run stores the online argmax at s' with each transition (any
+            # action costs the replayed label the same single target rotation)
+            nxt = np.array([int(rng.integers(2)), *rng.integers([36, 224, 224])], np.int64) \
+                if future_value == "double" else None
             trainer.replay.add(s.color, s.height, a.primitive, a.rotation, a.row, a.col,
-                               float(out.grasp_success), s2.color, s2.height, reset)
+                               float(out.grasp_success), s2.color, s2.height, reset,
+                               next_action=nxt)
             if reset:
                 wc.reset()
                 s2 = wc.observe()
