@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from pushgrasp.hal.interfaces import (
+    ContactStop,
     HardwareError,
     HardwareTimeout,
     NotConnected,
@@ -22,7 +23,7 @@ from pushgrasp.hal.real.config import GripperConfig, RealConfig, SafeBoxConfig, 
 from pushgrasp.hal.real.fake_controller import FakeRG2, FakeURController
 from pushgrasp.hal.real.gripper import RG2Gripper
 from pushgrasp.hal.real.safety import SpeedLimitExceeded
-from pushgrasp.kinematics import dh
+from pushgrasp.kinematics import dh, ik
 from pushgrasp.kinematics.trajectory import JointLimits, plan_ruckig, quintic
 
 pytestmark = pytest.mark.usefixtures("no_leaked_threads")
@@ -90,6 +91,39 @@ def test_execute_ruckig_and_movej_mode(fake):
         np.testing.assert_allclose(arm.joint_positions(), goal, atol=1e-6)
         assert "movej(" in arm.connection.script.sent[-1]
         assert "servoj(" not in arm.connection.script.sent[-1]
+
+
+def _down_by(q0: np.ndarray, dz: float, duration: float):
+    T = dh.fk(q0)
+    T[2, 3] -= dz
+    return quintic(q0, ik.ik_nearest(T, q0), duration)
+
+
+def test_guarded_descent_stops_on_the_tcp_force_and_zeroes_the_estimate_first(fake):
+    """A 5 cm descent onto a surface 2 cm below the flange: with ``stop_on_contact`` and a
+    20 N threshold the arm is stopped (stopj) within a few mm past the surface and
+    ``ContactStop`` raised; a 30 N offset in the estimate is zeroed first (a guarded motion in
+    free space completes); without the guard the same descent runs to its end."""
+    fake.force_bias = np.array([5.0, -4.0, 30.0])
+    with UR5Arm(config_for(fake, contact_stop_force=20.0, settle_timeout=1.0)) as arm:
+        q0 = arm.joint_positions()
+        z0 = float(dh.fk(q0)[2, 3])
+        arm.execute(_down_by(q0, 0.01, 0.5), stop_on_contact=True)  # free space: completes
+        sent = arm.connection.script.sent[-1]
+        assert sent.index("zero_ftsensor()") < sent.index("servoj(")
+        fake.contact_surface_z = z0 - 0.02
+        q1 = arm.joint_positions()
+        with pytest.raises(ContactStop, match="20 N"):
+            arm.execute(_down_by(q1, 0.04, 1.0), stop_on_contact=True)
+        assert "stopj(" in arm.connection.script.sent[-1]
+        z = float(dh.fk(arm.joint_positions())[2, 3])
+        assert z0 - 0.026 < z < z0 - 0.02  # stopped just past the surface, 2 cm above the end
+        assert np.abs(arm.joint_velocities()).max() <= arm.cfg.still_velocity
+        arm.execute(_down_by(arm.joint_positions(), -0.01, 0.5))  # back up: unguarded, fine
+        q2 = arm.joint_positions()
+        arm.execute(_down_by(q2, 0.02, 0.5))  # unguarded descent past the surface runs on
+        assert float(dh.fk(arm.joint_positions())[2, 3]) == pytest.approx(
+            float(dh.fk(q2)[2, 3]) - 0.02, abs=1e-4)
 
 
 def test_movej_and_stop(arm, fake):

@@ -25,6 +25,12 @@ joint limits, and only then do the gripper and arm move. A refused target raises
 finger footprint plus a margin); the push end point is clipped along the push line rather than per
 coordinate (VPG), so the push direction is always ``theta``.
 
+The two descents are guarded moves (``Arm.execute(..., stop_on_contact=True)``): where the
+device's contact threshold is on (simulation ``robot.arm.contact_stop_force``, real arm
+``robot.contact_stop_force``; both 0, off, by default) a descent that meets an object stops there
+and counts as blocked; with it off the arm presses on to a stall, as before. The push stroke is
+never guarded (it must push).
+
 Only ``hal.interfaces.Arm`` and ``Gripper`` are used: the same functions drive the simulation and
 the real UR5 + RG2.
 """

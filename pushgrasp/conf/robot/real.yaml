@@ -22,6 +22,7 @@ still_velocity: 0.02      # rad/s: joints still
 start_timeout: 2.0        # s for the controller to start a program
 settle_timeout: 2.0       # s past the nominal duration before a motion times out (stopj sent)
 stop_deceleration: 3.0    # rad/s^2, stopj
+contact_stop_force: 0.0   # N: guarded descents stop (stopj) above this TCP force estimate; 0: off
 done_register: 23         # output int register: each program writes -token first, +token last
 dry_run: false            # true: log the URScript instead of sending it
 speed_fraction: 1.0       # (0, 1]: < 1 sets the speed slider over RTDE inputs at connect

@@ -37,6 +37,7 @@ import numpy as np
 
 from pushgrasp.hal.interfaces import (
     Arm,
+    ContactStop,
     HardwareError,
     HardwareTimeout,
     JointTrajectory,
@@ -192,10 +193,12 @@ class UR5Arm(SharedConnectionDevice, Arm):
     def execute(self, trajectory: JointTrajectory, stop_on_contact: bool = False) -> None:
         """Send ``trajectory`` (module docstring) and wait until the arm rests at its end.
 
-        ``stop_on_contact`` is accepted and not acted on: this adapter has no contact guard
-        (the simulation's ``robot.arm.contact_stop_force`` has no real-robot counterpart yet),
-        so a guarded descent runs as an ordinary motion, as ``Arm.execute`` allows for a device
-        whose threshold is off."""
+        ``stop_on_contact`` with ``contact_stop_force > 0``: the program first zeroes the TCP
+        force estimate (``zero_ftsensor()``, so the tool's weight and the estimate's offset do
+        not count); when ``|actual_TCP_force|`` (force part) exceeds the threshold in the RTDE
+        stream, ``stopj`` is sent, the arm is awaited at rest and ``ContactStop`` raised. The
+        reaction takes one state period plus a script round trip (about 10-20 ms at 125 Hz):
+        descend slowly enough for that."""
         self._require()
         conn = self.connection
         conn.guard.require_clear()
@@ -216,23 +219,50 @@ class UR5Arm(SharedConnectionDevice, Arm):
                 "arm.joint_positions()")
         if float(t[-1]) < 0.5 * dt and np.abs(q_now - q[-1]).max() <= self.cfg.joint_tolerance:
             return  # nothing to move
-        self._run(self.script_for(t, q), q[-1], float(t[-1]), "trajectory")
+        guard = self.cfg.contact_stop_force if stop_on_contact else 0.0
+        lines = self.script_for(t, q)
+        if guard > 0:
+            lines = [us.zero_ftsensor(), *lines]
+        self._run(lines, q[-1], float(t[-1]), "trajectory", contact_force=guard)
 
-    def _run(self, lines: list[str], goal: np.ndarray, nominal: float, what: str) -> None:
+    def _run(self, lines: list[str], goal: np.ndarray, nominal: float, what: str,
+             contact_force: float = 0.0) -> None:
         conn = self.connection
         sent_at, token = conn.send_program(lines, "pushgrasp_motion")
         if self.cfg.dry_run:
             return
         tol, still = self.cfg.joint_tolerance, self.cfg.still_velocity
+        touched: list[float] = []
 
         def done(st, finished: bool) -> bool:
+            if contact_force > 0:
+                force = float(np.linalg.norm(np.asarray(st["actual_TCP_force"])[:3]))
+                if force > contact_force and int(st[conn.done_field]) == -token:
+                    touched.append(force)
+                    return True
             reached = np.abs(np.asarray(st["actual_q"]) - goal).max() <= tol
             resting = np.abs(np.asarray(st["actual_qd"])).max() <= still
             return bool(finished and reached and resting)
 
         c = self.cfg
-        conn.wait_until(done, what, token, sent_at.seq,
-                        nominal / c.speed_fraction + c.start_timeout + c.settle_timeout)
+        st = conn.wait_until(done, what, token, sent_at.seq,
+                             nominal / c.speed_fraction + c.start_timeout + c.settle_timeout)
+        if touched:
+            conn.script.send(us.program([us.stopj(c.stop_deceleration)], "pushgrasp_stop"))
+            self._await_rest(st, what)
+            raise ContactStop(f"{what}: stopped on contact, TCP force {touched[0]:.1f} N over "
+                              f"robot.contact_stop_force={contact_force:g} N")
+
+    def _await_rest(self, st, what: str) -> None:
+        """Follow the state stream until every joint speed is under ``still_velocity``."""
+        conn, c = self.connection, self.cfg
+        deadline = time.monotonic() + c.settle_timeout
+        while np.abs(np.asarray(st["actual_qd"])).max() > c.still_velocity:
+            if time.monotonic() > deadline:
+                raise HardwareTimeout(f"{what}: the arm did not come to rest within "
+                                      f"{c.settle_timeout} s of stopj after a contact")
+            st = conn.next_state(st.seq)
+            conn.guard.check_state(st)
 
     def movej(self, q: np.ndarray, v: float = 1.05, a: float = 1.4) -> None:
         """Joint move with the controller's own trapezoidal profile (checked like ``execute``:

@@ -133,6 +133,11 @@ class RealConfig:
     start_timeout: float = 2.0  # s for the controller to start a program
     settle_timeout: float = 2.0  # s after the nominal duration before a motion times out
     stop_deceleration: float = 3.0  # rad/s^2 for stopj
+    #: N: a motion run with ``stop_on_contact`` (the primitives' descents) is stopped (stopj)
+    #: when the controller's TCP force estimate, zeroed as the motion starts, exceeds this;
+    #: 0: off, guarded motions run as ordinary ones (the simulation's
+    #: ``robot.arm.contact_stop_force``)
+    contact_stop_force: float = 0.0
     #: Output integer register each program sets to -token first and +token last, so start and
     #: completion are seen in the RTDE stream (a program that stops between was aborted).
     done_register: int = 23
@@ -182,6 +187,8 @@ def validate(cfg: RealConfig) -> None:
         need(getattr(cfg, name) > 0, f"{name} must be > 0, got {getattr(cfg, name)}")
     for name in ("rtde_port", "script_port", "dashboard_port"):
         need(1 <= getattr(cfg, name) <= 65535, f"{name}={getattr(cfg, name)} is not a TCP port")
+    need(cfg.contact_stop_force >= 0,
+         f"contact_stop_force={cfg.contact_stop_force} must be >= 0 N (0: off)")
     need(cfg.protective_stop_wait >= 0, "protective_stop_wait must be >= 0 s (UR: 5)")
     need(cfg.recovery_timeout > cfg.protective_stop_wait,
          f"recovery_timeout={cfg.recovery_timeout} must exceed protective_stop_wait")

@@ -35,7 +35,7 @@ What it does:
   tick), ``servoj`` (tracks the target over ``t`` seconds), ``stopj``/``stopl``, ``sleep``,
   ``sync``, ``set_tool_digital_out``, ``set_digital_out``, ``set_standard_digital_out``,
   ``set_configurable_digital_out``, ``write_output_{float,integer,boolean}_register``,
-  ``set_tcp``, ``textmsg`` and the OnRobot ``rg_grip(width_mm, force_N, ...)`` with
+  ``set_tcp``, ``textmsg``, ``zero_ftsensor`` and the OnRobot ``rg_grip(width_mm, force_N, ...)`` with
   ``rg_get_width()`` as an expression. Anything else is a script error: the program does not
   run and the error is logged, kept in ``errors`` and sent as an RTDE text message.
 * **Dashboard server** (:mod:`~pushgrasp.hal.real.fake_dashboard`): power, brakes, modes,
@@ -46,6 +46,9 @@ What it does:
   ``object_width`` if one is set (an object between the fingers). The width is reported as a
   voltage on ``tool_analog_input0``, mapped with the same defaults as
   :class:`~pushgrasp.hal.real.config.GripperConfig`.
+* **Contact**: ``contact_surface_z`` puts a horizontal surface under the tool; pressing below
+  it shows in ``actual_TCP_force`` (a spring, with an optional ``force_bias`` offset), which
+  ``zero_ftsensor()`` zeroes, as on a controller.
 * **Faults**: :meth:`drop_connections`, :meth:`protective_stop`, :meth:`emergency_stop`
   (cleared with :meth:`clear_stop`, the pendant), :meth:`inject_garbage`, :meth:`stall`
   (silent stream and no replies, or an arm that stops moving), and :meth:`fault_during_motion`
@@ -357,6 +360,14 @@ class FakeURController(FakeDashboardServer):
         self.int_registers = np.zeros(48, dtype=np.int64)
         self.bool_registers = 0
         self.input_values: dict[str, object] = {}
+        #: A horizontal surface the tool flange presses on (``actual_TCP_force``): base z (m) of
+        #: the surface, None for free space; the force is ``contact_stiffness`` (N/m) times how
+        #: far tool0 lies below it, pointing up, plus ``force_bias`` (N, the estimate's offset,
+        #: removed by ``zero_ftsensor()``). The surface does not stop the arm.
+        self.contact_surface_z: float | None = None
+        self.contact_stiffness = 20_000.0
+        self.force_bias = np.zeros(3)
+        self._force_zero = np.zeros(3)
         self.timestamp = 0.0
         self.ticks = 0
         self.scripts: list[str] = []
@@ -547,6 +558,14 @@ class FakeURController(FakeDashboardServer):
         """Pose of tool0 in base (4x4) at the current joints."""
         return dh.fk(self.q)
 
+    def _raw_force(self) -> np.ndarray:
+        """Force (N, base) on the tool from ``contact_surface_z``, plus ``force_bias``."""
+        f = self.force_bias.astype(np.float64).copy()
+        if self.contact_surface_z is not None:
+            depth = self.contact_surface_z - float(dh.fk(self.q)[2, 3])
+            f[2] += self.contact_stiffness * max(depth, 0.0)
+        return f
+
     def _field(self, name: str) -> object:
         """The value of output field ``name`` now (fields the fake does not model: zero)."""
         if name == "timestamp":
@@ -557,6 +576,8 @@ class FakeURController(FakeDashboardServer):
             return self.qd
         if name in ("actual_TCP_pose", "target_TCP_pose"):
             return pose_to_vector(dh.fk(self.q))
+        if name == "actual_TCP_force":
+            return np.r_[self._raw_force() - self._force_zero, 0.0, 0.0, 0.0]
         if name == "robot_mode":
             return self.robot_mode
         if name == "joint_mode":  # 253 JOINT_RUNNING_MODE, 239 JOINT_POWER_OFF_MODE
@@ -993,6 +1014,9 @@ class FakeURController(FakeDashboardServer):
         self.target_q = self.q.copy()
 
     _do_stopl = _do_stopj
+
+    def _do_zero_ftsensor(self) -> None:
+        self._force_zero = self._raw_force()
 
     def _do_sleep(self, t) -> Iterator[None]:
         for _ in range(max(0, int(round(float(t) / self.dt)))):

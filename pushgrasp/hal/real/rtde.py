@@ -213,6 +213,7 @@ DEFAULT_OUTPUTS: tuple[str, ...] = (
     "actual_qd",
     "target_q",
     "actual_TCP_pose",
+    "actual_TCP_force",
     "robot_mode",
     "safety_mode",
     "safety_status_bits",

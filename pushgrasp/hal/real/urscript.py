@@ -95,6 +95,11 @@ def stopj(a: float = 3.0) -> str:
     return f"stopj({_num(a)})"
 
 
+def zero_ftsensor() -> str:
+    """Zero the controller's TCP force estimate (``actual_TCP_force``) where the arm is now."""
+    return "zero_ftsensor()"
+
+
 def set_tool_digital_out(n: int, value: bool) -> str:
     return f"set_tool_digital_out({int(n)}, {'True' if value else 'False'})"
 
