@@ -36,8 +36,9 @@ What it does:
   ``sync``, ``set_tool_digital_out``, ``set_digital_out``, ``set_standard_digital_out``,
   ``set_configurable_digital_out``, ``write_output_{float,integer,boolean}_register``,
   ``set_tcp``, ``textmsg``, ``zero_ftsensor`` and the OnRobot ``rg_grip(width_mm, force_N,
-  ...)`` with ``rg_get_width()`` as an expression. Anything else is a script error: the program does not
-  run and the error is logged, kept in ``errors`` and sent as an RTDE text message.
+  ...)`` with ``rg_get_width()`` as an expression. Anything else is a script error: the
+  program does not run and the error is logged, kept in ``errors`` and sent as an RTDE text
+  message.
 * **Dashboard server** (:mod:`~pushgrasp.hal.real.fake_dashboard`): power, brakes, modes,
   program files (``programs``), play/pause/stop, protective-stop unlock after ``unlock_wait``
   (UR: 5 s), popups, with the controller's reply strings.
