@@ -71,8 +71,8 @@ def test_push_moves_a_block_8_to_12_cm_along_theta(world, rotation):
     tracking = []
     execute = world.arm.execute
 
-    def tracked(trajectory):
-        execute(trajectory)
+    def tracked(trajectory, stop_on_contact=False):
+        execute(trajectory, stop_on_contact=stop_on_contact)
         tracking.append(world.arm.last_tracking.max_tcp_error)
 
     world.arm.execute = tracked
