@@ -44,6 +44,7 @@ def test_yaml_merges_into_the_schema_and_builds_a_cell():
     ({"servo_lookahead": 0.5}, "robot.servo_lookahead"),
     ({"rtde_frequency": 0.0}, "robot.rtde_frequency"),
     ({"speed_fraction": 1.5}, "robot.speed_fraction"),
+    ({"contact_stop_force": -1.0}, "robot.contact_stop_force"),
     ({"safety": SafetyConfig(safe_box=SafeBoxConfig(x_min=1.0, x_max=0.0))},
      "robot.safety.safe_box"),
     ({"safety": SafetyConfig(max_joint_velocity=-1.0)}, "robot.safety.max_joint_velocity"),

@@ -32,6 +32,7 @@ def test_yaml_merges_into_the_structured_schema_and_builds_the_dataclass():
     ("physics", "integrator", "rk4", "integrator"),
     ("arm", "controller", "magic", "controller"),
     ("arm", "home_q", [0.0, 1.0], "home_q"),
+    ("arm", "contact_stop_force", -5.0, "contact_stop_force"),
     ("gripper", "default_force", 80.0, "force"),
     ("camera", "look_at", [-0.55, 0.0, 0.80], "look_at"),
     ("camera", "depth_noise_std", -1.0, "depth_noise_std"),

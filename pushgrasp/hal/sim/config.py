@@ -158,6 +158,9 @@ def validate(cfg: SimConfig) -> None:
                              f"got {len(getattr(a, name))}")
     if a.kp <= 0 or a.kd <= 0:
         raise ValueError(f"robot.arm.kp and kd must be > 0, got kp={a.kp}, kd={a.kd}")
+    if not a.contact_stop_force >= 0:
+        raise ValueError(f"robot.arm.contact_stop_force must be >= 0 N (0: off), got "
+                         f"{a.contact_stop_force}")
     if not 0 < g.max_width <= 0.2:
         raise ValueError(f"robot.gripper.max_width must be in (0, 0.2] m, got {g.max_width}")
     if not 0 < g.min_force <= g.default_force <= g.max_force:
