@@ -246,12 +246,8 @@ def plan_push(q_now: np.ndarray, x: float, y: float, z: float, theta: float,
 
 
 def _run(arm: Arm, segment: _Segment, stop_on_contact: bool = False) -> None:
-    if segment.trajectory is None:
-        return
-    if stop_on_contact:
-        arm.execute(segment.trajectory, stop_on_contact=True)
-    else:
-        arm.execute(segment.trajectory)
+    if segment.trajectory is not None:
+        arm.execute(segment.trajectory, stop_on_contact=stop_on_contact)
 
 
 def _run_guarded(arm: Arm, segment: _Segment, cfg: PrimitiveConfig, limits: np.ndarray,

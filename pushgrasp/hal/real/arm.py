@@ -248,7 +248,7 @@ class UR5Arm(SharedConnectionDevice, Arm):
         st = conn.wait_until(done, what, token, sent_at.seq,
                              nominal / c.speed_fraction + c.start_timeout + c.settle_timeout)
         if touched:
-            conn.script.send(us.program([us.stopj(c.stop_deceleration)], "pushgrasp_stop"))
+            self.stop()
             self._await_rest(st, what)
             raise ContactStop(f"{what}: stopped on contact, TCP force {touched[0]:.1f} N over "
                               f"robot.contact_stop_force={contact_force:g} N")

@@ -561,7 +561,7 @@ class FakeURController(FakeDashboardServer):
 
     def _raw_force(self) -> np.ndarray:
         """Force (N, base) on the tool from ``contact_surface_z``, plus ``force_bias``."""
-        f = self.force_bias.astype(np.float64).copy()
+        f = np.array(self.force_bias, dtype=np.float64)
         if self.contact_surface_z is not None:
             depth = self.contact_surface_z - float(dh.fk(self.q)[2, 3])
             f[2] += self.contact_stiffness * max(depth, 0.0)
