@@ -39,8 +39,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -227,7 +227,8 @@ class Workcell:
         try:
             if action.primitive == "grasp":
                 success = bool(self._grasp_fn(self.arm, self.gripper, x, y, z, theta,
-                                              self.workspace, self.primitive_cfg))
+                                              self.workspace,
+                                              self._grasp_cfg(action, heightmaps, z)))
             else:
                 self._push_fn(self.arm, self.gripper, x, y, z, theta, self.workspace,
                               self.primitive_cfg)
@@ -308,6 +309,26 @@ class Workcell:
         if not (0 <= action.row < rows and 0 <= action.col < cols):
             raise ValueError(f"action pixel (row={action.row}, col={action.col}) lies outside "
                              f"the {rows} x {cols} heightmap")
+
+    def _grasp_cfg(self, action: Action, heightmaps: Heightmaps, z: float) -> Any:
+        """The primitive config for this grasp: as given, or with ``grasp_width`` fitted to
+        the heightmap where ``primitives.grasp_opening`` is ``"fit"``."""
+        given = self.primitive_cfg
+        opening = (given.get("grasp_opening", "full") if isinstance(given, Mapping)
+                   else getattr(given, "grasp_opening", "full"))
+        if opening != "fit":
+            return given
+        from pushgrasp.control.motion import as_config
+        from pushgrasp.perception.grasp_opening import fit_grasp_opening
+
+        cfg = as_config(given)
+
+        tip = max(z - self.workspace.z_table - cfg.grasp_depth, cfg.grasp_min_height)
+        full = min(cfg.grasp_width or self.gripper.max_width, self.gripper.max_width)
+        width = fit_grasp_opening(np.asarray(heightmaps.height), action.row, action.col,
+                                  action.theta, tip, self.workspace, full, cfg.grasp_clearance,
+                                  cfg.finger_thickness, cfg.finger_width)
+        return replace(cfg, grasp_width=width)
 
     def _after_sim_action(self, action: Action, success: bool, fault: str | None
                           ) -> tuple[str | None, int]:

@@ -338,3 +338,24 @@ def test_in_workspace_ignores_objects_above_the_ceiling_or_below_the_table():
     world.data.qpos[b.qpos_adr + 2] = ws.z_table - 0.05  # fell through the table
     assert world.scene.in_workspace() == []
     assert sorted(world.scene.objects_out()) == [a.name, b.name]
+
+
+def test_fitted_grasp_opening_reaches_the_primitive():
+    """primitives.grasp_opening=fit: the grasp gets the narrowest clear opening of its pixel
+    (a 5 cm cube with 1 cm clearance each side: 7 cm); "full" passes the config untouched."""
+    from pushgrasp.control.config import PrimitiveConfig
+
+    seen = []
+    ws = Workspace()
+    height = np.zeros(ws.shape, np.float32)
+    height[100:125, 100:125] = 0.05  # a 5 cm cube, rows and columns 100-124
+    gripper = FakeDevice()
+    gripper.max_width = 0.11
+    for opening in ("fit", "full"):
+        pcfg = PrimitiveConfig(grasp_opening=opening)
+        cell = Workcell(FakeDevice(), gripper, FakeDevice(), ws, pcfg,
+                        grasp_fn=lambda *a: seen.append(a[-1]) or True,
+                        heightmap_fn=lambda frame, w: hm(height))
+        cell.execute(Action("grasp", 0, 112, 112, 0.0), hm(height))
+    assert seen[0].grasp_width == pytest.approx(0.07, abs=0.0045)
+    assert seen[1].grasp_opening == "full" and seen[1].grasp_width is None

@@ -40,6 +40,14 @@ class PrimitiveConfig:
     # ~0.3 mm tracking error; primitives=real raises it to 2 cm for a real cell's calibration.
     grasp_min_height: float = 0.002
     grasp_width: float | None = None  # m the fingers open to before a grasp (None: fully open)
+    # "full": open to ``grasp_width`` (the paper: fully) before every grasp. "fit": the workcell
+    # opens just wide enough that both pads come down clear of what the heightmap shows above
+    # the fingertips, plus ``grasp_clearance`` (perception.grasp_opening; fully open if no
+    # opening is clear). Not the paper's: docs/EXPERIMENTS.md section 13.
+    grasp_opening: str = "full"
+    grasp_clearance: float = 0.01  # m added to each side of a fitted opening while it stays clear
+    finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
+    finger_width: float = 0.020  # m, an RG2 pad across the jaw axis
     grasp_force: float = 40.0  # N (RG2 3-40 N; VPG closes at full force)
     # Eq. 42: success if the finger gap after the lift exceeds this (antipodal distance, m).
     grasp_success_width: float = 0.005
@@ -90,6 +98,15 @@ def validate(cfg: PrimitiveConfig) -> None:
     if cfg.grasp_width is not None and not 0 < cfg.grasp_width <= 0.2:
         raise ValueError(f"primitives.grasp_width must be in (0, 0.2] m or null, "
                          f"got {cfg.grasp_width}")
+    if cfg.grasp_opening not in ("full", "fit"):
+        raise ValueError(f"primitives.grasp_opening must be 'full' (open to grasp_width) or "
+                         f"'fit' (fitted to the heightmap), got {cfg.grasp_opening!r}")
+    for name, low in (("grasp_clearance", 0.0), ("finger_thickness", 1e-4),
+                      ("finger_width", 1e-4)):
+        v = getattr(cfg, name)
+        if not (isinstance(v, int | float) and math.isfinite(v) and low <= v <= 0.1):
+            raise ValueError(f"primitives.{name} must be a number of metres in [{low}, 0.1], "
+                             f"got {v!r}")
     if cfg.home_joints is not None and len(cfg.home_joints) != 6:
         raise ValueError(f"primitives.home_joints needs 6 joint angles (rad) or null, "
                          f"got {cfg.home_joints}")

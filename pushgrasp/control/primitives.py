@@ -281,8 +281,8 @@ def _go_home(arm: Arm, cfg: PrimitiveConfig, limits: np.ndarray) -> None:
 def _open_for_grasp(gripper: Gripper, cfg: PrimitiveConfig) -> None:
     target = cfg.grasp_width if cfg.grasp_width is not None else gripper.max_width
     target = min(target, gripper.max_width)
-    if gripper.width() < target - 0.002:
-        gripper.open(cfg.grasp_width)
+    if abs(gripper.width() - target) > 0.002:  # also narrows a gripper left wider (a drop)
+        gripper.open(target)
 
 
 def grasp(arm: Arm, gripper: Gripper, x: float, y: float, z: float, theta: float,

@@ -1,0 +1,85 @@
+"""How far to open the jaw for a grasp: the narrowest opening whose fingers land on free table.
+
+The paper (and VPG) open the RG2 fully before every grasp, so each finger comes down 55 mm from
+the grasp point whatever lies there; in clutter it lands on a neighbour, presses it and can
+shove it aside or out of the workspace. ``primitives.grasp_opening=fit`` opens instead just wide
+enough that both finger pads come down clear of everything the heightmap shows above the
+fingertips' lowest point, plus a clearance, as a grasp planner's finger collision check does.
+
+Geometry (heightmap frame, ``Workspace`` conventions): the jaw closes along ``(cos theta,
+sin theta)`` = ``(d col, d row)``. A finger pad whose inner face is ``d`` from the grasp point
+covers ``[d, d + thickness]`` along the jaw axis and ``width`` across it. A pad is *clear* when no
+pixel under it stands more than ``tolerance`` above the fingertips at the bottom of the descent;
+pixels outside the heightmap count as clear (nothing is known there).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pushgrasp.workspace import Workspace
+
+BLOCKING_TOLERANCE = 0.005  # m: a pixel this little above the fingertips is not in the way
+
+
+def _pad_clear(height: np.ndarray, rows: np.ndarray, cols: np.ndarray, limit: float) -> bool:
+    inside = (rows >= 0) & (rows < height.shape[0]) & (cols >= 0) & (cols < height.shape[1])
+    if not inside.any():
+        return True
+    return bool(np.max(height[rows[inside], cols[inside]]) <= limit)
+
+
+def fit_grasp_opening(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
+                      workspace: Workspace, max_width: float, clearance: float,
+                      finger_thickness: float, finger_width: float,
+                      tolerance: float = BLOCKING_TOLERANCE) -> float:
+    """Jaw opening (m) for a grasp at pixel ``(row, col)`` with the jaw along ``theta``.
+
+    ``tip_height`` is the fingertips' height above the table at the bottom of the descent
+    (``max(surface - grasp_depth, grasp_min_height)``). Returns ``2 * d``, where ``d`` is the
+    smallest inner-face distance at which both pads are clear, moved out by up to ``clearance``
+    while both stay clear; ``max_width`` if no opening up to it has both pads clear (the fully
+    open jaw, the paper's grasp)."""
+    h = np.asarray(height, dtype=np.float64)
+    if h.ndim != 2:
+        raise ValueError(f"height must be a 2-D heightmap, got shape {h.shape}")
+    if not (math.isfinite(theta) and math.isfinite(tip_height)):
+        raise ValueError(f"theta and tip_height must be finite, got {theta}, {tip_height}")
+    for name, v in (("max_width", max_width), ("finger_thickness", finger_thickness),
+                    ("finger_width", finger_width)):
+        if not v > 0:
+            raise ValueError(f"{name} must be > 0 m, got {v}")
+    if clearance < 0:
+        raise ValueError(f"clearance must be >= 0 m, got {clearance}")
+    res = workspace.resolution
+    ax = np.array([math.sin(theta), math.cos(theta)])  # (d row, d col) along the jaw
+    across = np.array([ax[1], -ax[0]])
+    # sample points of one pad, relative to its inner face's centre, in pixels
+    a = np.arange(0.0, finger_thickness + 1e-9, res * 0.5) / res
+    b = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
+    aa, bb = np.meshgrid(a, b, indexing="ij")
+    limit = float(tip_height) + tolerance
+    centre = np.array([row + 0.5, col + 0.5])
+
+    def clear(d: float) -> bool:
+        for sign in (1.0, -1.0):
+            off = sign * ax * (d / res + aa[..., None]) + across * bb[..., None]
+            pts = centre + off.reshape(-1, 2)
+            rr = np.floor(pts[:, 0]).astype(int)
+            cc = np.floor(pts[:, 1]).astype(int)
+            if not _pad_clear(h, rr, cc, limit):
+                return False
+        return True
+
+    steps = np.arange(0.0, max_width / 2 + 1e-9, res)
+    for d in steps:
+        if clear(d):
+            out = d
+            for extra in np.arange(res, clearance + 1e-9, res):
+                if d + extra > max_width / 2 or not clear(d + extra):
+                    break
+                out = d + extra
+            return float(min(max(2.0 * out, 2.0 * res), max_width))
+    return float(max_width)

@@ -1,0 +1,94 @@
+"""The fitted grasp opening against hand-computed geometry on synthetic heightmaps."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pushgrasp.perception.grasp_opening import fit_grasp_opening
+from pushgrasp.workspace import Workspace
+
+WS = Workspace()  # 224 x 224 pixels of 2 mm
+ROW, COL = 112, 112  # the grasp pixel; its centre is the workspace centre
+MAX = 0.110
+CLEAR = 0.010
+PAD_T, PAD_W = 0.010, 0.020
+
+
+def box(h: np.ndarray, x0: float, x1: float, y0: float, y1: float, height: float) -> None:
+    """Raise a box whose x and y spans (m) are relative to the grasp pixel's centre."""
+    cx, cy = WS.pixel_to_xy(ROW, COL)
+    xs = WS.x_min + (np.arange(h.shape[1]) + 0.5) * WS.resolution - cx
+    ys = WS.y_min + (np.arange(h.shape[0]) + 0.5) * WS.resolution - cy
+    mask = ((ys[:, None] > y0) & (ys[:, None] < y1) & (xs[None, :] > x0) & (xs[None, :] < x1))
+    h[mask] = np.maximum(h[mask], height)
+
+
+def fit(h: np.ndarray, theta: float = 0.0, tip: float = 0.014, clearance: float = CLEAR) -> float:
+    return fit_grasp_opening(h, ROW, COL, theta, tip, WS, MAX, clearance, PAD_T, PAD_W)
+
+
+def cube_map() -> np.ndarray:
+    h = np.zeros(WS.shape)
+    box(h, -0.025, 0.025, -0.025, 0.025, 0.05)  # a 5 cm cube centred on the grasp point
+    return h
+
+
+def test_isolated_cube_opens_to_its_width_plus_the_clearance_each_side():
+    w = fit(cube_map())
+    assert w == pytest.approx(0.05 + 2 * CLEAR, abs=0.0045)  # 2 mm pixels on each side
+
+
+def test_cube_turned_45_degrees_opens_to_its_diagonal():
+    w = fit(cube_map(), theta=math.pi / 4)  # the jaw now runs along the cube's diagonal
+    assert w == pytest.approx(0.05 * math.sqrt(2) + 2 * CLEAR, abs=0.006)
+
+
+def test_neighbour_leaves_only_the_gap_for_the_pad():
+    h = cube_map()
+    box(h, 0.041, 0.08, -0.03, 0.03, 0.05)  # a block 16 mm beyond the cube's +x face
+    w = fit(h)
+    d = w / 2
+    assert 0.025 <= d <= 0.041 - PAD_T + 0.002  # the pad fits between cube and neighbour
+    assert d < 0.025 + CLEAR  # the clearance gave way to the neighbour
+
+
+def test_neighbour_across_the_jaw_does_not_change_the_opening():
+    h = cube_map()
+    box(h, -0.05, 0.05, 0.03, 0.06, 0.05)  # beside the cube, off the jaw axis and the pads
+    assert fit(h) == pytest.approx(fit(cube_map()))
+
+
+def test_no_clear_opening_falls_back_to_fully_open():
+    h = cube_map()
+    box(h, -0.2, 0.2, -0.2, 0.2, 0.03)  # a tray of 3 cm everywhere: every pad lands on it
+    assert fit(h, tip=0.014) == MAX
+
+
+def test_low_neighbour_below_the_fingertips_is_not_in_the_way():
+    h = cube_map()
+    box(h, 0.03, 0.09, -0.03, 0.03, 0.015)  # 1.5 cm high: under tip + 5 mm tolerance
+    assert fit(h, tip=0.014) == pytest.approx(fit(cube_map()))
+
+
+def test_bare_table_gives_the_clearance_only():
+    assert fit(np.zeros(WS.shape), tip=0.002) == pytest.approx(2 * CLEAR, abs=0.0021)
+
+
+def test_pads_beyond_the_heightmap_count_as_clear():
+    h = np.zeros(WS.shape)
+    h[0:15, 100:125] = 0.05  # a block over the map's first 15 rows (3 cm)
+    # grasp at row 5 with the jaw along the rows: the -row pad leaves the map 1.1 cm out, the
+    # +row pad clears the block's far face 1.9 cm out
+    w = fit_grasp_opening(h, 5, 112, math.pi / 2, 0.014, WS, MAX, CLEAR, PAD_T, PAD_W)
+    assert w == pytest.approx(2 * (0.019 + CLEAR), abs=0.0045)
+
+
+@pytest.mark.parametrize("kw, name", [(dict(max_width=0.0), "max_width"),
+                                      (dict(clearance=-0.01), "clearance"),
+                                      (dict(finger_width=0.0), "finger_width")])
+def test_bad_geometry_is_refused_by_name(kw, name):
+    args = dict(max_width=MAX, clearance=CLEAR, finger_thickness=PAD_T, finger_width=PAD_W)
+    args.update(kw)
+    with pytest.raises(ValueError, match=name):
+        fit_grasp_opening(cube_map(), ROW, COL, 0.0, 0.014, WS, **args)
