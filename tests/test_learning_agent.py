@@ -121,6 +121,23 @@ def test_labels_and_losses_equal_hand_computed_values():
     assert huber(e).tolist() == pytest.approx([2.5, 0.5, 0.125, 0.0, 0.5 * 0.99 ** 2, 1.5])
 
 
+def test_no_change_future_zero_drops_the_future_term_of_failures_that_changed_nothing():
+    """VPG's label rule (agent.no_change_future=zero) against eq. 34 (bootstrap, the paper)."""
+    paper, vpg = make_agent(), make_agent(AgentConfig(no_change_future="zero"))
+    # (done, change detected, grasp success) -> no future term?
+    cases = [(False, False, False), (False, True, False), (False, True, True), (True, True, True)]
+    assert [paper.no_future(*c) for c in cases] == [False, False, False, True]
+    assert [vpg.no_future(*c) for c in cases] == [True, False, False, True]
+    constant(vpg.target, push=0.2, grasp=0.8)
+    hm = scene()
+    nv, _, _ = vpg.bootstrap(hm.color, hm.height, vpg.no_future(False, False, False))
+    assert vpg.labels([0.0], [nv], [True]) == pytest.approx([0.0])  # not 0.5 * 0.8
+    nv, _, _ = vpg.bootstrap(hm.color, hm.height, vpg.no_future(False, True, False))
+    assert vpg.labels([0.0], [nv], [False]) == pytest.approx([0.4], abs=1e-6)
+    with pytest.raises(ValueError, match="no_change_future"):
+        AgentConfig(no_change_future="never").validate()
+
+
 def test_target_network_is_frozen_between_syncs():
     a = make_agent(AgentConfig(target_sync_every=3, learning_rate=0.01))
     hm = scene()

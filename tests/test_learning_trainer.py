@@ -322,3 +322,19 @@ def test_target_values_at_equal_the_target_maps_at_those_actions():
         assert got[i] == pytest.approx(float(maps[("push", "grasp")[p]][r, row, col]), abs=1e-5)
         online = agent.q_maps(colors[i], heights[i])
         assert abs(float(online[("push", "grasp")[p]][r, row, col]) - got[i]) > 1e-3
+
+
+def test_no_change_future_zero_labels_failures_that_changed_nothing_zero(tmp_path):
+    """With VPG's rule every action of a scene where nothing ever changes is labelled 0 and
+    stored without a future term; with eq. 34 its label is gamma * max Q_target(s')."""
+    for rule in ("zero", "bootstrap"):
+        cfg = config(tmp_path / rule, iterations=4)
+        cfg.agent.no_change_future = rule
+        t = Trainer(cfg, StillWorkcell(size=SIZE, n_objects=2, seed=0, block_half=4))
+        log = read_log(t.run().log_path)
+        labels = [r["label"] for r in log if r["reset_reason"] is None]
+        b = t.replay.get(np.arange(len(t.replay)))
+        if rule == "zero":
+            assert labels and all(v == 0.0 for v in labels) and b.done.all()
+        else:
+            assert labels and all(v != 0.0 for v in labels) and not b.done[:len(labels)].all()

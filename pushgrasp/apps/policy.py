@@ -89,14 +89,16 @@ class OnlineLearningPolicy:
     def learn(self, hm: Any, action: Any, executed: bool, grasp_success: bool,
               change_detected: bool, hm_next: Any) -> float:
         """One SGD step on the executed action of ``hm`` (eq. 34 label from ``hm_next``; the run
-        goes on, so the future term is kept); returns the label."""
+        goes on, so the future term is kept unless ``no_change_future: zero`` drops it for a
+        failed action that changed nothing); returns the label."""
         from pushgrasp.learning.agent import reward
         from pushgrasp.learning.networks import PRIMITIVES
 
         a = self.agent
         r = reward(action.primitive, executed, grasp_success, change_detected, a.cfg, a.ablation)
-        nv, _, self._maps = a.bootstrap(hm_next.color, hm_next.height, False)
-        label = float(a.labels([r], [nv], [False])[0])
+        terminal = a.no_future(False, change_detected, grasp_success)
+        nv, _, self._maps = a.bootstrap(hm_next.color, hm_next.height, terminal)
+        label = float(a.labels([r], [nv], [terminal])[0])
         a.learn(hm.color, hm.height, [PRIMITIVES.index(action.primitive)], [action.rotation],
                 [action.row], [action.col], [label])
         return label

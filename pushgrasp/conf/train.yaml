@@ -40,6 +40,7 @@ agent:
   push_reward: 0.5
   bootstrap_on_reset: false
   future_value: target_max   # eq. 34; double = double DQN (pushgrasp.learning.agent)
+  no_change_future: bootstrap  # eq. 34; zero = VPG: a failed action that changed nothing has no future term
   action_mask: none          # the paper; objects = only pixels near an object (SPOT)
   mask_height: 0.01
   grasp_mask_pixels: 5

@@ -13,7 +13,8 @@
   rotation of both primitives (grasp only with ``grasp_only``), computed by the target network
   with parameters theta^-, which is a copy of the online network refreshed every
   ``target_sync_every`` updates (C) and frozen in between. A transition after which the scene
-  was reset has no future term (``bootstrap_on_reset: false``).
+  was reset has no future term (``bootstrap_on_reset: false``); with ``no_change_future: zero``
+  (an option; VPG's trainer) neither has a failed action after which no change was detected.
   ``future_value: double`` (an option; the default is eq. 34) takes instead
   ``Q_target(s', a*)`` with ``a* = argmax_a Q_online(s', a)`` (double DQN, van Hasselt et al.
   2016): the online maps of s' are the next selection's, so an iteration needs one full network
@@ -297,6 +298,14 @@ class Agent:
         maps = self.q_maps(color, height)
         best = self.action_code(self.greedy(maps, self.action_masks(height)))
         return float(self.target_values_at(color, height, best)[0]), best, maps
+
+    def no_future(self, done: bool, change_detected: bool, grasp_success: bool) -> bool:
+        """Whether a new transition's label has no future term: the episode ended, or, with
+        ``no_change_future: zero`` (VPG), the action failed and changed nothing."""
+        if done:
+            return True
+        return (self.cfg.no_change_future == "zero" and not change_detected
+                and not grasp_success)
 
     def labels(self, rewards: Sequence[float], next_values: Sequence[float],
                done: Sequence[bool]) -> np.ndarray:

@@ -39,6 +39,7 @@ SWITCHES = ("auto", "on", "off")
 EXPLORATION = ("primitive", "uniform")
 FUTURE_VALUES = ("target_max", "double")
 ACTION_MASKS = ("none", "objects")
+NO_CHANGE_FUTURES = ("bootstrap", "zero")
 LOG_FORMATS = ("jsonl", "csv")
 STORAGE = ("memory", "memmap")
 
@@ -141,6 +142,10 @@ class AgentConfig:
     # future term of the label: target_max (eq. 34: max_a Q_target(s', a)) | double (Q_target at
     # the online net's argmax, van Hasselt et al.'s double DQN; one network pass per iteration)
     future_value: str = "target_max"
+    # label of a failed action after which no change was detected: bootstrap (eq. 34, the
+    # paper) | zero (VPG's trainer: no future term, y = r = 0, so a grasp or push that changed
+    # nothing is not worth half the next state's value)
+    no_change_future: str = "bootstrap"
     # where actions may go: none (the paper: every pixel) | objects (pixels near something on
     # the table, as SPOT masks its actions; see pushgrasp.learning.agent)
     action_mask: str = "none"
@@ -173,6 +178,7 @@ class AgentConfig:
         _choice(s, "exploration", self.exploration, EXPLORATION)
         _choice(s, "future_value", self.future_value, FUTURE_VALUES)
         _choice(s, "action_mask", self.action_mask, ACTION_MASKS)
+        _choice(s, "no_change_future", self.no_change_future, NO_CHANGE_FUTURES)
         for key in ("grasp_mask_pixels", "push_mask_pixels"):
             _positive(s, key, getattr(self, key), allow_zero=True)
         if self.target_sync_every < 1:

@@ -298,10 +298,12 @@ class Trainer:
         t0 = time.perf_counter()
         # with double DQN labels the online maps of s' serve the next selection too (made
         # before this update)
-        nv, next_action, self._maps = agent.bootstrap(nxt.color, nxt.height, done)
-        label = float(agent.labels([r], [nv], [done])[0])
+        # replay's ``done`` marks a label without a future term (agent.no_future)
+        terminal = agent.no_future(done, changed, outcome.grasp_success)
+        nv, next_action, self._maps = agent.bootstrap(nxt.color, nxt.height, terminal)
+        label = float(agent.labels([r], [nv], [terminal])[0])
         new = self.replay.add(state.color, state.height, action.primitive, action.rotation,
-                              action.row, action.col, r, nxt.color, nxt.height, done, label,
+                              action.row, action.col, r, nxt.color, nxt.height, terminal, label,
                               agent.target_version, next_action=next_action)
         replayed, weights = self.replay.sample(self.cfg.replay.batch_size, self.rng,
                                                exclude=[new])
