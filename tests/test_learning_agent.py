@@ -128,6 +128,8 @@ def test_no_change_future_zero_drops_the_future_term_of_failures_that_changed_no
     cases = [(False, False, False), (False, True, False), (False, True, True), (True, True, True)]
     assert [paper.no_future(*c) for c in cases] == [False, False, False, True]
     assert [vpg.no_future(*c) for c in cases] == [True, False, False, True]
+    keep = make_agent(AgentConfig(bootstrap_on_reset=True, no_change_future="zero"))
+    assert [keep.no_future(*c) for c in cases] == [True, False, False, False]  # reset bootstraps
     constant(vpg.target, push=0.2, grasp=0.8)
     hm = scene()
     nv, _, _ = vpg.bootstrap(hm.color, hm.height, vpg.no_future(False, False, False))

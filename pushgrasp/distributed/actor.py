@@ -47,7 +47,7 @@ class Transition:
     reward: float
     next_color: np.ndarray
     next_height: np.ndarray
-    done: bool
+    done: bool  # the label has no future term (agent.no_future: a reset, or VPG's no-change rule)
     label: float  # eq. 34 with the actor's target copy of version ``label_version``
     label_version: int
     td_error: float  # initial priority |y - Q(s, a)| (eq. 35)
@@ -129,9 +129,10 @@ class ExperienceActor:
         t_perc, reason = acted.seconds_perception, acted.reset_reason
         self.no_change_streak = acted.no_change_streak
         done = reason is not None
+        terminal = agent.no_future(done, changed, outcome.grasp_success)  # as the trainer
         t0 = time.perf_counter()
-        nv, next_action, _ = agent.bootstrap(nxt.color, nxt.height, done)  # as the trainer
-        label = float(agent.labels([r], [nv], [done])[0])
+        nv, next_action, _ = agent.bootstrap(nxt.color, nxt.height, terminal)
+        label = float(agent.labels([r], [nv], [terminal])[0])
         t_net += time.perf_counter() - t0
         log = {"primitive": action.primitive, "row": int(action.row), "col": int(action.col),
                "rotation": int(action.rotation), "q_value": float(action.q_value),
@@ -142,8 +143,8 @@ class ExperienceActor:
                "seconds_perception": t_perc, "seconds_network": t_net, "actor": self.slot,
                "weights_version": self.version}
         out = Transition(state.color, state.height, action.primitive, int(action.rotation),
-                         int(action.row), int(action.col), r, nxt.color, nxt.height, done, label,
-                         agent.target_version, abs(label - float(action.q_value)), log,
+                         int(action.row), int(action.col), r, nxt.color, nxt.height, terminal,
+                         label, agent.target_version, abs(label - float(action.q_value)), log,
                          next_action)
         if done:
             wc.reset(tc.n_objects)

@@ -258,7 +258,7 @@ class ApeXTrainer(Trainer):
                "loss": loss, "td_error": td, "updates": updates,
                "seconds_network": log["seconds_network"] + busy, "seconds_learner": busy,
                "seconds_total": log["seconds_actor"] + busy}
-        if tr.done:
+        if log.get("reset_reason") is not None:
             self.scene += 1
         for s in (self._stats, self._window):
             s["transitions"] += 1

@@ -300,20 +300,21 @@ class Agent:
         return float(self.target_values_at(color, height, best)[0]), best, maps
 
     def no_future(self, done: bool, change_detected: bool, grasp_success: bool) -> bool:
-        """Whether a new transition's label has no future term: the episode ended, or, with
-        ``no_change_future: zero`` (VPG), the action failed and changed nothing."""
-        if done:
+        """Whether a new transition's label has no future term: the scene was reset after it
+        (unless ``bootstrap_on_reset``), or, with ``no_change_future: zero`` (VPG), the action
+        failed and changed nothing. :meth:`labels` and replay take this flag as ``done``."""
+        if done and not self.cfg.bootstrap_on_reset:
             return True
         return (self.cfg.no_change_future == "zero" and not change_detected
                 and not grasp_success)
 
     def labels(self, rewards: Sequence[float], next_values: Sequence[float],
                done: Sequence[bool]) -> np.ndarray:
-        """Eq. 34: y = r + gamma * max_a Q_target(s', a); y = r where the episode ended."""
+        """Eq. 34: y = r + gamma * max_a Q_target(s', a); y = r where ``done`` says the label
+        has no future term (:meth:`no_future`)."""
         r = np.asarray(rewards, np.float64)
         nv = np.asarray(next_values, np.float64)
-        d = np.asarray(done, bool) & (not self.cfg.bootstrap_on_reset)
-        return r + np.where(d, 0.0, self.cfg.gamma * nv)
+        return r + np.where(np.asarray(done, bool), 0.0, self.cfg.gamma * nv)
 
     def loss_terms(self, color: np.ndarray, height: np.ndarray, primitive: Sequence[int],
                    rotation: Sequence[int], row: Sequence[int], col: Sequence[int],
