@@ -338,3 +338,20 @@ def test_no_change_future_zero_labels_failures_that_changed_nothing_zero(tmp_pat
             assert labels and all(v == 0.0 for v in labels) and b.done.all()
         else:
             assert labels and all(v != 0.0 for v in labels) and not b.done[:len(labels)].all()
+
+
+def test_bootstrap_on_reset_bootstraps_and_the_next_selection_sees_the_new_scene(tmp_path):
+    """bootstrap_on_reset=true: the action before a reset is labelled r + gamma Q(s') (it was
+    r alone whatever the setting), and the maps of that s' never serve the next scene."""
+    cfg = config(tmp_path, iterations=3)
+    cfg.agent.future_value = "double"
+    cfg.agent.bootstrap_on_reset = True
+    cfg.trainer.no_change_reset = 1  # every action of the still scene resets it
+    t = Trainer(cfg, StillWorkcell(size=SIZE, n_objects=2, seed=0, block_half=4))
+    seen = []
+    orig = t.agent.select
+    t.agent.select = lambda *a, maps=None, **k: seen.append(maps) or orig(*a, maps=maps, **k)
+    log = read_log(t.run().log_path)
+    assert all(r["reset_reason"] is not None for r in log)
+    assert all(r["label"] != 0.0 for r in log)  # reward 0, so only the future term
+    assert seen[1:] == [None, None]

@@ -335,6 +335,7 @@ class Trainer:
         if reason is not None:
             wc.reset(self.cfg.trainer.n_objects)
             nxt = wc.observe()
+            self._maps = None  # maps of the scene before the reset (bootstrap_on_reset) are stale
             self.no_change_streak = 0
             self.scene += 1
         row["seconds_total"] = time.perf_counter() - t_start
