@@ -86,6 +86,7 @@ class Outcome:
     seconds: float  # wall time spent executing (sim or robot)
     fault: str | None  # a recovered simulator fault or hardware problem, else None
     removed: int = 0  # objects the grasp took out of the scene (simulation; see module doc)
+    grasp_opening: float | None = None  # m, the fitted jaw opening (primitives.grasp_opening=fit)
 
 
 @dataclass
@@ -221,14 +222,17 @@ class Workcell:
         x, y, z, theta = self.target(action, heightmaps)
         t0 = time.perf_counter()
         executed, success, fault = True, False, None
+        opening: float | None = None
         watch = getattr(self.scene, "watch_lifts", None) if action.primitive == "grasp" else None
         if callable(watch):
             watch()
         try:
             if action.primitive == "grasp":
+                pcfg = self._grasp_cfg(action, heightmaps, z)
+                if pcfg is not self.primitive_cfg:
+                    opening = float(pcfg.grasp_width)
                 success = bool(self._grasp_fn(self.arm, self.gripper, x, y, z, theta,
-                                              self.workspace,
-                                              self._grasp_cfg(action, heightmaps, z)))
+                                              self.workspace, pcfg))
             else:
                 self._push_fn(self.arm, self.gripper, x, y, z, theta, self.workspace,
                               self.primitive_cfg)
@@ -245,7 +249,7 @@ class Workcell:
             self.gripper.open()
         self._fault = fault or self._fault
         return Outcome(action, (x, y, z), theta, executed, success and fault is None,
-                       time.perf_counter() - t0, fault, removed)
+                       time.perf_counter() - t0, fault, removed, opening)
 
     def objects_left(self) -> int | None:
         """Objects in the workspace (simulation); None on the real robot."""

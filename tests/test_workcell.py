@@ -345,7 +345,7 @@ def test_fitted_grasp_opening_reaches_the_primitive():
     (a 5 cm cube with 1 cm clearance each side: 7 cm); "full" passes the config untouched."""
     from pushgrasp.control.config import PrimitiveConfig
 
-    seen = []
+    seen, outcomes = [], []
     ws = Workspace()
     height = np.zeros(ws.shape, np.float32)
     height[100:125, 100:125] = 0.05  # a 5 cm cube, rows and columns 100-124
@@ -356,6 +356,7 @@ def test_fitted_grasp_opening_reaches_the_primitive():
         cell = Workcell(FakeDevice(), gripper, FakeDevice(), ws, pcfg,
                         grasp_fn=lambda *a: seen.append(a[-1]) or True,
                         heightmap_fn=lambda frame, w: hm(height))
-        cell.execute(Action("grasp", 0, 112, 112, 0.0), hm(height))
+        outcomes.append(cell.execute(Action("grasp", 0, 112, 112, 0.0), hm(height)))
     assert seen[0].grasp_width == pytest.approx(0.07, abs=0.0045)
+    assert outcomes[0].grasp_opening == seen[0].grasp_width and outcomes[1].grasp_opening is None
     assert seen[1].grasp_opening == "full" and seen[1].grasp_width is None

@@ -133,7 +133,8 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
                "grasp_success": bool(out.grasp_success), "change_detected": changed,
                "objects_left": workcell.objects_left(), "removed": int(out.removed),
                "pushed_out": pushed_out(), "reset": workcell.needs_reset(),
-               "fault": out.fault, "seconds": float(out.seconds)}
+               "fault": out.fault, "seconds": float(out.seconds),
+               "grasp_opening": out.grasp_opening}
         rows.append(row)
         steps.append(Step.from_row(row))
         if on_step is not None:
