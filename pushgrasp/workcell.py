@@ -334,6 +334,30 @@ class Workcell:
                                   cfg.finger_thickness, cfg.finger_width)
         return replace(cfg, grasp_width=width)
 
+    def landing_check(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
+        """With ``primitives.grasp_landing: clear``: ``(rotation, row, col) -> bool``, whether
+        a grasp there on ``height`` can open so that both pads land clear (the agent skips it
+        if not); None otherwise."""
+        given = self.primitive_cfg
+        landing = (given.get("grasp_landing", "any") if isinstance(given, Mapping)
+                   else getattr(given, "grasp_landing", "any"))
+        if landing != "clear":
+            return None
+        from pushgrasp.control.motion import as_config
+        from pushgrasp.perception.grasp_opening import clear_opening
+
+        cfg = as_config(given)
+        h = np.asarray(height)
+        full = min(cfg.grasp_width or self.gripper.max_width, self.gripper.max_width)
+
+        def clear(rotation: int, row: int, col: int) -> bool:
+            tip = max(float(h[row, col]) - cfg.grasp_depth, cfg.grasp_min_height)
+            return clear_opening(h, row, col, rotation * 2.0 * math.pi / N_ROTATIONS, tip,
+                                 self.workspace, full, 0.0, cfg.finger_thickness,
+                                 cfg.finger_width) is not None
+
+        return clear
+
     def _after_sim_action(self, action: Action, success: bool, fault: str | None
                           ) -> tuple[str | None, int]:
         """Detect and recover simulator faults, else take out what the grasp removed; returns

@@ -283,3 +283,27 @@ def test_object_mask_keeps_actions_near_objects_and_off_bare_table():
     maps = a.q_maps(color, height, network="target")
     assert a.next_values(color, height)[0] == pytest.approx(
         max(float(m[:, masks[p]].max()) for p, m in maps.items()))
+
+
+def test_landing_check_moves_the_greedy_grasp_to_the_best_accepted_candidate():
+    """primitives.grasp_landing=clear: the grasp is the highest-Q candidate the workcell's
+    landing check accepts; the best grasp if it accepts none; a better push still wins."""
+    a = make_agent()
+    g = torch.zeros(36, SIZE, SIZE)
+    g[3, 10, 10], g[5, 20, 30], g[7, 40, 40] = 0.9, 0.8, 0.7
+    maps = {"push": torch.full((36, SIZE, SIZE), 0.1), "grasp": g}
+    assert (a.greedy(maps).rotation, a.greedy(maps).row) == (3, 10)
+    asked = []
+
+    def landing(r, row, col):
+        asked.append((r, row, col))
+        return (r, row, col) == (7, 40, 40)
+
+    best = a.greedy(maps, landing=landing)
+    assert (best.primitive, best.rotation, best.row, best.col) == ("grasp", 7, 40, 40)
+    assert best.q_value == pytest.approx(0.7)
+    assert asked[:3] == [(3, 10, 10), (5, 20, 30), (7, 40, 40)]
+    none = a.greedy(maps, landing=lambda *c: False)
+    assert (none.rotation, none.row, none.col) == (3, 10, 10)  # nothing clear: the best grasp
+    maps["push"][0, 1, 1] = 0.75
+    assert a.greedy(maps, landing=landing).primitive == "push"  # 0.75 beats the clear 0.7

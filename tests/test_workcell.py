@@ -360,3 +360,22 @@ def test_fitted_grasp_opening_reaches_the_primitive():
     assert seen[0].grasp_width == pytest.approx(0.07, abs=0.0045)
     assert outcomes[0].grasp_opening == seen[0].grasp_width and outcomes[1].grasp_opening is None
     assert seen[1].grasp_opening == "full" and seen[1].grasp_width is None
+
+
+def test_landing_check_accepts_only_grasps_whose_pads_land_clear():
+    """A 5 cm cube with blocks tight against its +-x faces: a jaw along x (rotation 0) has no
+    clear landing, a jaw along y (rotation 9, 90 deg) has; grasp_landing=any gives no check."""
+    from pushgrasp.control.config import PrimitiveConfig
+
+    ws = Workspace()
+    height = np.zeros(ws.shape, np.float32)
+    height[100:125, 100:125] = 0.05  # the cube (rows 100-124 follow y, columns follow x)
+    height[100:125, 60:100] = 0.05  # a block against its -x face
+    height[100:125, 125:165] = 0.05  # and one against its +x face
+    gripper = FakeDevice()
+    gripper.max_width = 0.11
+    clear = Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                     PrimitiveConfig(grasp_landing="clear")).landing_check(height)
+    assert clear(0, 112, 112) is False and clear(9, 112, 112) is True
+    assert Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                    PrimitiveConfig()).landing_check(height) is None

@@ -117,6 +117,9 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
                            "the test case (at least one object must lie inside the workspace)")
     # a workcell that cannot tell pushed-out objects apart (the real robot) reports None
     pushed_out = getattr(workcell, "objects_pushed_out", lambda: None)
+    agent = getattr(policy, "agent", None)
+    if agent is not None:  # primitives.grasp_landing=clear: grasps whose pads land clear
+        agent.landing_check = getattr(workcell, "landing_check", None)
     hm = workcell.observe()
     rows: list[dict] = []
     steps: list[Step] = []

@@ -45,6 +45,10 @@ class PrimitiveConfig:
     # the fingertips, plus ``grasp_clearance`` (perception.grasp_opening; fully open if no
     # opening is clear). Not the paper's: docs/EXPERIMENTS.md section 13.
     grasp_opening: str = "full"
+    # "any": the agent's greedy grasp is the best Q (the paper). "clear": the best of the 300
+    # highest-Q grasps whose pads can land clear (perception.grasp_opening.clear_opening), the
+    # best grasp where none can. Not the paper's: docs/EXPERIMENTS.md section 13.
+    grasp_landing: str = "any"
     grasp_clearance: float = 0.01  # m added to each side of a fitted opening while it stays clear
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
     finger_width: float = 0.020  # m, an RG2 pad across the jaw axis
@@ -101,6 +105,9 @@ def validate(cfg: PrimitiveConfig) -> None:
     if cfg.grasp_opening not in ("full", "fit"):
         raise ValueError(f"primitives.grasp_opening must be 'full' (open to grasp_width) or "
                          f"'fit' (fitted to the heightmap), got {cfg.grasp_opening!r}")
+    if cfg.grasp_landing not in ("any", "clear"):
+        raise ValueError(f"primitives.grasp_landing must be 'any' (the best Q) or 'clear' "
+                         f"(only grasps whose pads land clear), got {cfg.grasp_landing!r}")
     for name, low in (("grasp_clearance", 0.0), ("finger_thickness", 1e-4),
                       ("finger_width", 1e-4)):
         v = getattr(cfg, name)

@@ -83,6 +83,7 @@ class ExperienceActor:
         model = dataclasses.replace(cfg.model, device="cpu")
         self.agent = Agent(model, agent_cfg, cfg.ablation, normalization, heightmap_size=size,
                            seed=cfg.trainer.seed)
+        self.agent.landing_check = getattr(self.workcell, "landing_check", None)  # as the trainer
         self.change_cfg = change or ChangeConfig()
         self.rng = np.random.default_rng(seed)
         self.version = -1  # of the online weights; the target's is agent.target_version

@@ -44,7 +44,7 @@ is the line the apps print at start-up. The fp32 path is always available and
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass
 
@@ -85,6 +85,9 @@ def huber(error: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
     return torch.where(a < delta, 0.5 * error * error, delta * (a - 0.5 * delta))
 
 
+LANDING_CANDIDATES = 300  # highest-Q grasps a landing check may look through, best first
+
+
 @dataclass
 class Selection:
     """An action, how it was chosen, and the Q maps it was chosen from."""
@@ -118,6 +121,9 @@ class Agent:
             raise ValueError("the Q-networks need normalize.mode=fixed (constant statistics); "
                              f"got {self.norm.mode!r}")
         self.size = heightmap_size
+        # set by the apps from the workcell (``Workcell.landing_check``; None: the best Q grasp)
+        self.landing_check: Callable[[np.ndarray], Callable[[int, int, int], bool] | None] | \
+            None = None
         self.device = resolve_device(model.device)
         self.amp_dtype = resolve_precision(model.precision, self.device)
         pad_color = normalize_color(np.zeros((1, 1, 3), np.uint8), self.norm)[0, 0]
@@ -203,21 +209,39 @@ class Agent:
         return out
 
     def greedy(self, maps: dict[str, torch.Tensor],
-               masks: dict[str, torch.Tensor] | None = None) -> Action:
+               masks: dict[str, torch.Tensor] | None = None,
+               landing: Callable[[int, int, int], bool] | None = None) -> Action:
         """Eq. 40: the pixel, rotation and primitive of the largest Q over the given maps
-        (over the pixels ``masks`` allows, per primitive, when given)."""
+        (over the pixels ``masks`` allows, per primitive, when given). ``landing`` (the
+        workcell's ``landing_check``): the grasp is the best of the ``LANDING_CANDIDATES``
+        highest-Q grasps it accepts, the best grasp if it accepts none."""
         best: Action | None = None
         for p, m in maps.items():
             if masks is not None:
                 m = m.masked_fill(~masks[p], float("-inf"))  # (H, W) broadcast over rotations
-            flat = int(torch.argmax(m))
-            r, rem = divmod(flat, m.shape[1] * m.shape[2])
-            row, col = divmod(rem, m.shape[2])
-            q = float(m.reshape(-1)[flat])
-            if best is None or q > best.q_value:
-                best = Action(p, r, row, col, q)
+            cand = self._landing_grasp(m, landing) if p == "grasp" and landing else None
+            if cand is None:
+                flat = int(torch.argmax(m))
+                r, rem = divmod(flat, m.shape[1] * m.shape[2])
+                row, col = divmod(rem, m.shape[2])
+                cand = Action(p, r, row, col, float(m.reshape(-1)[flat]))
+            if best is None or cand.q_value > best.q_value:
+                best = cand
         assert best is not None
         return best
+
+    @staticmethod
+    def _landing_grasp(m: torch.Tensor, landing: Callable[[int, int, int], bool]
+                       ) -> Action | None:
+        q, idx = torch.topk(m.reshape(-1), min(LANDING_CANDIDATES, m.numel()))
+        for qq, flat in zip(q.tolist(), idx.tolist(), strict=True):
+            if not np.isfinite(qq):
+                break
+            r, rem = divmod(flat, m.shape[1] * m.shape[2])
+            row, col = divmod(rem, m.shape[2])
+            if landing(r, row, col):
+                return Action("grasp", r, row, col, qq)
+        return None
 
     def select(self, color: np.ndarray, height: np.ndarray, iteration: int,
                rng: np.random.Generator, explore: bool = True,
@@ -228,13 +252,14 @@ class Agent:
         """
         maps = self.q_maps(color, height) if maps is None else maps
         masks = self.action_masks(height)
+        landing = self.landing_check(height) if self.landing_check is not None else None
         eps = self.epsilon(iteration) if explore else 0.0
         explored = bool(explore and rng.random() < eps)
         if not explored:
-            action = self.greedy(maps, masks)
+            action = self.greedy(maps, masks, landing)
         elif self.cfg.exploration == "primitive":
             p = self.primitives[int(rng.integers(len(self.primitives)))]
-            action = self.greedy({p: maps[p]}, masks)
+            action = self.greedy({p: maps[p]}, masks, landing)
         else:
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             r = int(rng.integers(self.model_cfg.num_rotations))

@@ -196,6 +196,7 @@ class Trainer:
         size = workcell.workspace.shape[0] if hasattr(workcell, "workspace") else 224
         self.agent = Agent(cfg.model, cfg.agent, cfg.ablation, normalization,
                            heightmap_size=size, seed=tc.seed)
+        self.agent.landing_check = getattr(workcell, "landing_check", None)  # grasp_landing
         self.replay = ReplayBuffer(cfg.replay, (size, size))
         self.rng = np.random.default_rng(tc.seed)
         self.iteration = 0

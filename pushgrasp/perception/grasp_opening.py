@@ -42,6 +42,17 @@ def fit_grasp_opening(height: np.ndarray, row: int, col: int, theta: float, tip_
     smallest inner-face distance at which both pads are clear, moved out by up to ``clearance``
     while both stay clear; ``max_width`` if no opening up to it has both pads clear (the fully
     open jaw, the paper's grasp)."""
+    width = clear_opening(height, row, col, theta, tip_height, workspace, max_width, clearance,
+                          finger_thickness, finger_width, tolerance)
+    return float(max_width) if width is None else width
+
+
+def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
+                  workspace: Workspace, max_width: float, clearance: float,
+                  finger_thickness: float, finger_width: float,
+                  tolerance: float = BLOCKING_TOLERANCE) -> float | None:
+    """:func:`fit_grasp_opening`'s opening, or None where no opening up to ``max_width`` lets
+    both pads land clear (``primitives.grasp_landing=clear`` skips such grasps)."""
     h = np.asarray(height, dtype=np.float64)
     if h.ndim != 2:
         raise ValueError(f"height must be a 2-D heightmap, got shape {h.shape}")
@@ -82,4 +93,4 @@ def fit_grasp_opening(height: np.ndarray, row: int, col: int, theta: float, tip_
                     break
                 out = d + extra
             return float(min(max(2.0 * out, 2.0 * res), max_width))
-    return float(max_width)
+    return None
