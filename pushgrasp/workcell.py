@@ -314,19 +314,23 @@ class Workcell:
             raise ValueError(f"action pixel (row={action.row}, col={action.col}) lies outside "
                              f"the {rows} x {cols} heightmap")
 
+    def _primitive_option(self, name: str, default: str) -> Any:
+        """``primitives.<name>`` of a config, a mapping, or anything else (``default``)."""
+        given = self.primitive_cfg
+        if isinstance(given, Mapping):
+            return given.get(name, default)
+        return getattr(given, name, default)
+
     def _grasp_cfg(self, action: Action, heightmaps: Heightmaps, z: float) -> Any:
         """The primitive config for this grasp: as given, or with ``grasp_width`` fitted to
         the heightmap where ``primitives.grasp_opening`` is ``"fit"``."""
         given = self.primitive_cfg
-        opening = (given.get("grasp_opening", "full") if isinstance(given, Mapping)
-                   else getattr(given, "grasp_opening", "full"))
-        if opening != "fit":
+        if self._primitive_option("grasp_opening", "full") != "fit":
             return given
         from pushgrasp.control.motion import as_config
         from pushgrasp.perception.grasp_opening import fit_grasp_opening
 
         cfg = as_config(given)
-
         tip = max(z - self.workspace.z_table - cfg.grasp_depth, cfg.grasp_min_height)
         full = min(cfg.grasp_width or self.gripper.max_width, self.gripper.max_width)
         width = fit_grasp_opening(np.asarray(heightmaps.height), action.row, action.col,
@@ -338,15 +342,12 @@ class Workcell:
         """With ``primitives.grasp_landing: clear``: ``(rotation, row, col) -> bool``, whether
         a grasp there on ``height`` can open so that both pads land clear (the agent skips it
         if not); None otherwise."""
-        given = self.primitive_cfg
-        landing = (given.get("grasp_landing", "any") if isinstance(given, Mapping)
-                   else getattr(given, "grasp_landing", "any"))
-        if landing != "clear":
+        if self._primitive_option("grasp_landing", "any") != "clear":
             return None
         from pushgrasp.control.motion import as_config
         from pushgrasp.perception.grasp_opening import clear_opening
 
-        cfg = as_config(given)
+        cfg = as_config(self.primitive_cfg)
         h = np.asarray(height)
         full = min(cfg.grasp_width or self.gripper.max_width, self.gripper.max_width)
 
