@@ -327,37 +327,44 @@ class Workcell:
         given = self.primitive_cfg
         if self._primitive_option("grasp_opening", "full") != "fit":
             return given
+        from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
         from pushgrasp.control.motion import as_config
         from pushgrasp.perception.grasp_opening import fit_grasp_opening
 
         cfg = as_config(given)
-        tip = max(z - self.workspace.z_table - cfg.grasp_depth, cfg.grasp_min_height)
-        full = min(cfg.grasp_width or self.gripper.max_width, self.gripper.max_width)
         width = fit_grasp_opening(np.asarray(heightmaps.height), action.row, action.col,
-                                  action.theta, tip, self.workspace, full, cfg.grasp_clearance,
-                                  cfg.finger_thickness, cfg.finger_width)
+                                  action.theta, grasp_tip_height(cfg, z - self.workspace.z_table),
+                                  self.workspace, grasp_full_opening(cfg, self.gripper.max_width),
+                                  cfg.grasp_clearance, cfg.finger_thickness, cfg.finger_width)
         return replace(cfg, grasp_width=width)
 
     def landing_check(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """With ``primitives.grasp_landing: clear``: ``(rotation, row, col) -> bool``, whether
-        a grasp there on ``height`` can open so that both pads land clear (the agent skips it
-        if not); None otherwise."""
-        if self._primitive_option("grasp_landing", "any") != "clear":
+        a grasp there on ``height`` can open so that both pads land clear; with
+        ``enclosing``: ... and the jaw so opened encloses something. The agent skips grasps
+        it refuses. None with ``any``."""
+        mode = self._primitive_option("grasp_landing", "any")
+        if mode not in ("clear", "enclosing"):
             return None
+        from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
         from pushgrasp.control.motion import as_config
-        from pushgrasp.perception.grasp_opening import clear_opening
+        from pushgrasp.perception.grasp_opening import clear_opening, encloses_something
 
         cfg = as_config(self.primitive_cfg)
         h = np.asarray(height)
-        full = min(cfg.grasp_width or self.gripper.max_width, self.gripper.max_width)
+        full = grasp_full_opening(cfg, self.gripper.max_width)
 
-        def clear(rotation: int, row: int, col: int) -> bool:
-            tip = max(float(h[row, col]) - cfg.grasp_depth, cfg.grasp_min_height)
-            return clear_opening(h, row, col, rotation * 2.0 * math.pi / N_ROTATIONS, tip,
-                                 self.workspace, full, 0.0, cfg.finger_thickness,
-                                 cfg.finger_width) is not None
+        def check(rotation: int, row: int, col: int) -> bool:
+            theta = rotation * 2.0 * math.pi / N_ROTATIONS
+            tip = grasp_tip_height(cfg, float(h[row, col]))
+            opening = clear_opening(h, row, col, theta, tip, self.workspace, full, 0.0,
+                                    cfg.finger_thickness, cfg.finger_width)
+            if opening is None:
+                return False
+            return mode == "clear" or encloses_something(h, row, col, theta, tip, opening,
+                                                         self.workspace, cfg.finger_width)
 
-        return clear
+        return check
 
     def _after_sim_action(self, action: Action, success: bool, fault: str | None
                           ) -> tuple[str | None, int]:

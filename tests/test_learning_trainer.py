@@ -355,3 +355,31 @@ def test_bootstrap_on_reset_bootstraps_and_the_next_selection_sees_the_new_scene
     assert all(r["reset_reason"] is not None for r in log)
     assert all(r["label"] != 0.0 for r in log)  # reward 0, so only the future term
     assert seen[1:] == [None, None]
+
+
+class EvenColumnsWorkcell(SyntheticWorkcell):
+    """A workcell whose landing check accepts grasps on even columns only."""
+
+    def landing_check(self, height):
+        self.checked = getattr(self, "checked", 0) + 1
+        return lambda rotation, row, col: col % 2 == 0
+
+
+def test_trainer_wires_the_landing_check_into_selection_and_the_labels_argmax(tmp_path):
+    """primitives.grasp_landing (a workcell with ``landing_check``): every greedy grasp, and
+    every double-DQN label's stored argmax grasp, is one the check accepts."""
+    cfg = config(tmp_path, iterations=10, checkpoint_every=100)
+    cfg.agent.future_value = "double"
+    cfg.agent.epsilon_start = cfg.agent.epsilon_end = 0.0  # greedy throughout
+    cfg.ablation.grasp_only = True  # every action a grasp
+    wc = EvenColumnsWorkcell(size=SIZE, n_objects=3, seed=0, block_half=4, push_pixels=8)
+    t = Trainer(cfg, wc)
+    assert t.agent.landing_check == wc.landing_check
+    t.run()
+    rows = read_log(t.log_path)
+    grasps = [r for r in rows if r["primitive"] == "grasp" and not r["explored"]]
+    assert grasps and all(r["col"] % 2 == 0 for r in grasps)
+    b = t.replay.get(np.arange(len(t.replay)))
+    stored = b.next_action[(b.next_action[:, 0] == 1)]
+    assert len(stored) and (stored[:, 3] % 2 == 0).all()
+    assert wc.checked >= 2 * len(rows) - 2  # selection and label, per iteration

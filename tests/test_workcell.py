@@ -379,3 +379,20 @@ def test_landing_check_accepts_only_grasps_whose_pads_land_clear():
     assert clear(0, 112, 112) is False and clear(9, 112, 112) is True
     assert Workcell(FakeDevice(), gripper, FakeDevice(), ws,
                     PrimitiveConfig()).landing_check(height) is None
+
+
+def test_enclosing_landing_check_also_refuses_a_jaw_that_closes_on_nothing():
+    """grasp_landing=enclosing: bare table 6 cm from a lone cube lands clear ("clear" takes
+    it) but encloses nothing; the cube itself is accepted by both."""
+    from pushgrasp.control.config import PrimitiveConfig
+
+    ws = Workspace()
+    height = np.zeros(ws.shape, np.float32)
+    height[100:125, 100:125] = 0.05
+    gripper = FakeDevice()
+    gripper.max_width = 0.11
+    checks = {mode: Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                             PrimitiveConfig(grasp_landing=mode)).landing_check(height)
+              for mode in ("clear", "enclosing")}
+    assert checks["clear"](0, 112, 112) and checks["enclosing"](0, 112, 112)
+    assert checks["clear"](0, 112, 160) and not checks["enclosing"](0, 112, 160)

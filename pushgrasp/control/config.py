@@ -47,7 +47,9 @@ class PrimitiveConfig:
     grasp_opening: str = "full"
     # "any": the agent's greedy grasp is the best Q (the paper). "clear": the best of the 300
     # highest-Q grasps whose pads can land clear (perception.grasp_opening.clear_opening), the
-    # best grasp where none can. Not the paper's: docs/EXPERIMENTS.md section 13.
+    # best grasp where none can. "enclosing": ... whose pads land clear and enclose something
+    # (perception.grasp_opening.encloses_something). The labels' argmax takes the same check.
+    # Not the paper's: docs/EXPERIMENTS.md sections 13-14.
     grasp_landing: str = "any"
     grasp_clearance: float = 0.01  # m added to each side of a fitted opening while it stays clear
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
@@ -82,6 +84,22 @@ class PrimitiveConfig:
         validate(self)
 
 
+GRASP_LANDINGS = ("any", "clear", "enclosing")
+
+
+def grasp_tip_height(cfg: PrimitiveConfig, surface: float) -> float:
+    """Fingertips' height above the table at the bottom of a grasp onto a surface point
+    ``surface`` m above the table: ``grasp_depth`` below it, never under ``grasp_min_height``
+    (section 3.4.4)."""
+    return max(float(surface) - cfg.grasp_depth, cfg.grasp_min_height)
+
+
+def grasp_full_opening(cfg: PrimitiveConfig, max_width: float) -> float:
+    """The jaw's opening before a grasp without a fitted width: ``grasp_width`` (None: fully
+    open), never wider than the gripper's ``max_width``."""
+    return min(cfg.grasp_width if cfg.grasp_width is not None else max_width, max_width)
+
+
 def validate(cfg: PrimitiveConfig) -> None:
     """Raise ``ValueError`` naming the bad field and what it must be."""
     if len(cfg.tcp_offset) != 6 or not all(math.isfinite(float(v)) for v in cfg.tcp_offset):
@@ -105,9 +123,10 @@ def validate(cfg: PrimitiveConfig) -> None:
     if cfg.grasp_opening not in ("full", "fit"):
         raise ValueError(f"primitives.grasp_opening must be 'full' (open to grasp_width) or "
                          f"'fit' (fitted to the heightmap), got {cfg.grasp_opening!r}")
-    if cfg.grasp_landing not in ("any", "clear"):
-        raise ValueError(f"primitives.grasp_landing must be 'any' (the best Q) or 'clear' "
-                         f"(only grasps whose pads land clear), got {cfg.grasp_landing!r}")
+    if cfg.grasp_landing not in GRASP_LANDINGS:
+        raise ValueError(f"primitives.grasp_landing must be 'any' (the best Q), 'clear' (only "
+                         f"grasps whose pads land clear) or 'enclosing' (... and enclose "
+                         f"something), got {cfg.grasp_landing!r}")
     for name, low in (("grasp_clearance", 0.0), ("finger_thickness", 1e-4),
                       ("finger_width", 1e-4)):
         v = getattr(cfg, name)

@@ -43,7 +43,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pushgrasp.control.config import PrimitiveConfig
+from pushgrasp.control.config import PrimitiveConfig, grasp_full_opening, grasp_tip_height
 from pushgrasp.control.motion import (
     PathTrajectory,
     as_config,
@@ -195,7 +195,7 @@ def plan_grasp(q_now: np.ndarray, x: float, y: float, z: float, theta: float,
     """Check and plan a grasp from joints ``q_now``; raises ``OutOfWorkspace``."""
     theta = _check_theta(theta)
     table = workspace.z_table
-    z_grasp = max(float(z) - cfg.grasp_depth, table + cfg.grasp_min_height)
+    z_grasp = table + grasp_tip_height(cfg, float(z) - table)
     z_above = max(z_grasp + cfg.approach_height, table + cfg.travel_height)
     z_lift = z_grasp + cfg.lift_height
     p_grasp = np.array([x, y, z_grasp], dtype=np.float64)
@@ -279,8 +279,7 @@ def _go_home(arm: Arm, cfg: PrimitiveConfig, limits: np.ndarray) -> None:
 
 
 def _open_for_grasp(gripper: Gripper, cfg: PrimitiveConfig) -> None:
-    target = cfg.grasp_width if cfg.grasp_width is not None else gripper.max_width
-    target = min(target, gripper.max_width)
+    target = grasp_full_opening(cfg, gripper.max_width)
     if abs(gripper.width() - target) > 0.002:  # also narrows a gripper left wider (a drop)
         gripper.open(target)
 

@@ -222,26 +222,34 @@ class Agent:
             cand = self._landing_grasp(m, landing) if p == "grasp" and landing else None
             if cand is None:
                 flat = int(torch.argmax(m))
-                r, rem = divmod(flat, m.shape[1] * m.shape[2])
-                row, col = divmod(rem, m.shape[2])
-                cand = Action(p, r, row, col, float(m.reshape(-1)[flat]))
+                cand = Action(p, *self._unravel(flat, m), float(m.reshape(-1)[flat]))
             if best is None or cand.q_value > best.q_value:
                 best = cand
         assert best is not None
         return best
 
     @staticmethod
-    def _landing_grasp(m: torch.Tensor, landing: Callable[[int, int, int], bool]
+    def _unravel(flat: int, m: torch.Tensor) -> tuple[int, int, int]:
+        """(rotation, row, col) of flat index ``flat`` into a (36, H, W) map."""
+        r, rem = divmod(flat, m.shape[1] * m.shape[2])
+        row, col = divmod(rem, m.shape[2])
+        return r, row, col
+
+    @classmethod
+    def _landing_grasp(cls, m: torch.Tensor, landing: Callable[[int, int, int], bool]
                        ) -> Action | None:
         q, idx = torch.topk(m.reshape(-1), min(LANDING_CANDIDATES, m.numel()))
         for qq, flat in zip(q.tolist(), idx.tolist(), strict=True):
             if not np.isfinite(qq):
                 break
-            r, rem = divmod(flat, m.shape[1] * m.shape[2])
-            row, col = divmod(rem, m.shape[2])
+            r, row, col = cls._unravel(flat, m)
             if landing(r, row, col):
                 return Action("grasp", r, row, col, qq)
         return None
+
+    def _landing_on(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
+        """The workcell's landing check on ``height`` (None: none is set)."""
+        return self.landing_check(height) if self.landing_check is not None else None
 
     def select(self, color: np.ndarray, height: np.ndarray, iteration: int,
                rng: np.random.Generator, explore: bool = True,
@@ -252,7 +260,7 @@ class Agent:
         """
         maps = self.q_maps(color, height) if maps is None else maps
         masks = self.action_masks(height)
-        landing = self.landing_check(height) if self.landing_check is not None else None
+        landing = self._landing_on(height)
         eps = self.epsilon(iteration) if explore else 0.0
         explored = bool(explore and rng.random() < eps)
         if not explored:
@@ -269,14 +277,16 @@ class Agent:
 
     # -- learning ---------------------------------------------------------------------------
     def next_values(self, colors: np.ndarray, heights: np.ndarray) -> np.ndarray:
-        """max_a Q_target(s', a) over both primitives, every rotation and pixel, per state."""
+        """max_a Q_target(s', a) over both primitives, every rotation and pixel, per state
+        (over the actions :meth:`greedy` may take, with the landing check where one is set)."""
         colors, heights = np.asarray(colors), np.asarray(heights)
         if colors.ndim == 3:
             colors, heights = colors[None], heights[None]
         out = np.empty(len(colors), np.float64)
         for i in range(len(colors)):
             maps = self.q_maps(colors[i], heights[i], network="target")
-            out[i] = self.greedy(maps, self.action_masks(heights[i])).q_value
+            out[i] = self.greedy(maps, self.action_masks(heights[i]),
+                                 self._landing_on(heights[i])).q_value
         return out
 
     @staticmethod
@@ -321,7 +331,8 @@ class Agent:
         if self.cfg.future_value != "double":
             return float(self.next_values(color, height)[0]), None, None
         maps = self.q_maps(color, height)
-        best = self.action_code(self.greedy(maps, self.action_masks(height)))
+        best = self.action_code(self.greedy(maps, self.action_masks(height),
+                                            self._landing_on(height)))
         return float(self.target_values_at(color, height, best)[0]), best, maps
 
     def no_future(self, done: bool, change_detected: bool, grasp_success: bool) -> bool:

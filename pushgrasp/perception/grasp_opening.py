@@ -10,7 +10,9 @@ Geometry (heightmap frame, ``Workspace`` conventions): the jaw closes along ``(c
 sin theta)`` = ``(d col, d row)``. A finger pad whose inner face is ``d`` from the grasp point
 covers ``[d, d + thickness]`` along the jaw axis and ``width`` across it. A pad is *clear* when no
 pixel under it stands more than ``tolerance`` above the fingertips at the bottom of the descent;
-pixels outside the heightmap count as clear (nothing is known there).
+pixels outside the heightmap count as clear (nothing is known there). A jaw *encloses* something
+when a pixel between the pads' inner faces stands more than ``tolerance`` above the fingertips:
+a jaw that closes on nothing (bare table, the inside of an open cup) cannot grasp.
 """
 
 from __future__ import annotations
@@ -29,6 +31,24 @@ def _pad_clear(height: np.ndarray, rows: np.ndarray, cols: np.ndarray, limit: fl
     if not inside.any():
         return True
     return bool(np.max(height[rows[inside], cols[inside]]) <= limit)
+
+
+def _pad_samples(finger_thickness: float, finger_width: float, res: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Sample offsets (pixels) of one pad, along the jaw from its inner face and across it."""
+    a = np.arange(0.0, finger_thickness + 1e-9, res * 0.5) / res
+    b = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
+    return np.meshgrid(a, b, indexing="ij")
+
+
+def _jaw_axes(theta: float) -> tuple[np.ndarray, np.ndarray]:
+    """(d row, d col) unit vectors along the jaw (its closing direction) and across it."""
+    ax = np.array([math.sin(theta), math.cos(theta)])
+    return ax, np.array([ax[1], -ax[0]])
+
+
+def _pixels(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return np.floor(points[:, 0]).astype(int), np.floor(points[:, 1]).astype(int)
 
 
 def fit_grasp_opening(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
@@ -65,21 +85,15 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
     if clearance < 0:
         raise ValueError(f"clearance must be >= 0 m, got {clearance}")
     res = workspace.resolution
-    ax = np.array([math.sin(theta), math.cos(theta)])  # (d row, d col) along the jaw
-    across = np.array([ax[1], -ax[0]])
-    # sample points of one pad, relative to its inner face's centre, in pixels
-    a = np.arange(0.0, finger_thickness + 1e-9, res * 0.5) / res
-    b = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
-    aa, bb = np.meshgrid(a, b, indexing="ij")
+    ax, across = _jaw_axes(theta)
+    aa, bb = _pad_samples(finger_thickness, finger_width, res)
     limit = float(tip_height) + tolerance
     centre = np.array([row + 0.5, col + 0.5])
 
     def clear(d: float) -> bool:
         for sign in (1.0, -1.0):
             off = sign * ax * (d / res + aa[..., None]) + across * bb[..., None]
-            pts = centre + off.reshape(-1, 2)
-            rr = np.floor(pts[:, 0]).astype(int)
-            cc = np.floor(pts[:, 1]).astype(int)
+            rr, cc = _pixels(centre + off.reshape(-1, 2))
             if not _pad_clear(h, rr, cc, limit):
                 return False
         return True
@@ -94,3 +108,34 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
                 out = d + extra
             return float(min(max(2.0 * out, 2.0 * res), max_width))
     return None
+
+
+def encloses_something(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
+                       opening: float, workspace: Workspace, finger_width: float,
+                       tolerance: float = BLOCKING_TOLERANCE) -> bool:
+    """Whether a jaw opened to ``opening`` (m) at pixel ``(row, col)``, closing along
+    ``theta``, has something to close on: a heightmap pixel between the pads' inner faces
+    (``finger_width`` across the jaw) more than ``tolerance`` above ``tip_height``.
+
+    ``primitives.grasp_landing=enclosing`` skips grasps that land clear but enclose nothing:
+    the bare table beside an object, the floor of an open cup."""
+    h = np.asarray(height, dtype=np.float64)
+    if h.ndim != 2:
+        raise ValueError(f"height must be a 2-D heightmap, got shape {h.shape}")
+    if not (math.isfinite(theta) and math.isfinite(tip_height) and opening > 0
+            and finger_width > 0):
+        raise ValueError(f"theta and tip_height must be finite and opening, finger_width > 0 m, "
+                         f"got {theta}, {tip_height}, {opening}, {finger_width}")
+    res = workspace.resolution
+    ax, across = _jaw_axes(theta)
+    half = opening / 2 / res
+    a = np.arange(-half, half + 1e-9, 0.5)
+    b = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
+    aa, bb = np.meshgrid(a, b, indexing="ij")
+    pts = np.array([row + 0.5, col + 0.5]) + (ax * aa[..., None] + across * bb[..., None]
+                                               ).reshape(-1, 2)
+    rr, cc = _pixels(pts)
+    inside = (rr >= 0) & (rr < h.shape[0]) & (cc >= 0) & (cc < h.shape[1])
+    if not inside.any():
+        return False
+    return bool(np.max(h[rr[inside], cc[inside]]) > float(tip_height) + tolerance)
