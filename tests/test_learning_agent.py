@@ -307,3 +307,28 @@ def test_landing_check_moves_the_greedy_grasp_to_the_best_accepted_candidate():
     assert (none.rotation, none.row, none.col) == (3, 10, 10)  # nothing clear: the best grasp
     maps["push"][0, 1, 1] = 0.75
     assert a.greedy(maps, landing=landing).primitive == "push"  # 0.75 beats the clear 0.7
+
+
+def test_labels_future_term_takes_its_max_over_the_grasps_the_landing_check_accepts():
+    """With a landing check set, eq. 34's max (target_max) and double DQN's argmax range over
+    the grasps selection may take: here, those more than 4 columns from the unrestricted
+    best (grasps only)."""
+    for future in ("target_max", "double"):
+        a = make_agent(AgentConfig(future_value=future), AblationConfig(grasp_only=True))
+        hm = scene()
+        net = "target" if future == "target_max" else "online"
+        m = a.q_maps(hm.color, hm.height, network=net)["grasp"]
+        col0 = int(m.max(dim=1).values.max(dim=0).values.argmax())
+        far = (torch.arange(SIZE) - col0).abs() > 4
+        a.landing_check = lambda height, far=far: (lambda r, i, j: bool(far[j]))
+        best_allowed = float(m[:, :, far].max())
+        assert best_allowed < float(m.max())
+        value, best, _ = a.bootstrap(hm.color, hm.height, False)
+        if future == "target_max":
+            assert value == pytest.approx(best_allowed, abs=1e-6)
+        else:
+            r, row, col = (int(v) for v in best[1:])
+            assert bool(far[col]) and float(m[r, row, col]) == pytest.approx(best_allowed,
+                                                                            abs=1e-6)
+            target = a.q_maps(hm.color, hm.height, network="target")["grasp"]
+            assert value == pytest.approx(float(target[r, row, col]), abs=1e-6)
