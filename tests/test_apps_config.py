@@ -162,3 +162,11 @@ def test_vpg_scenario_evaluates_every_file_of_a_folder(hydra_ctx, tmp_path):
 def test_configs_resolve(hydra_ctx):
     cfg = _compose("train", ["model=light", "scenario=random26"])
     OmegaConf.to_container(cfg, resolve=True)
+
+
+def test_landing_primitives_preset_is_the_default_with_the_finger_check(hydra_ctx):
+    base = to_objects(_compose("eval"), "primitives")["primitives"]
+    landing = to_objects(_compose("eval", ["primitives=landing"]), "primitives")["primitives"]
+    assert (base.grasp_opening, base.grasp_landing) == ("full", "any")  # the paper's
+    assert (landing.grasp_opening, landing.grasp_landing) == ("fit", "enclosing")
+    assert landing.grasp_depth == base.grasp_depth and landing.grasp_width is None
