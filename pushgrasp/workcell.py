@@ -341,7 +341,7 @@ class Workcell:
     def landing_check(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """With ``primitives.grasp_landing: clear``: ``(rotation, row, col) -> bool``, whether
         a grasp there on ``height`` can open so that both pads land clear; with
-        ``enclosing``: ... and the jaw so opened encloses something. The agent skips grasps
+        ``enclosing``: ... and something stands under the jaw's centre line. The agent skips grasps
         it refuses. None with ``any``."""
         mode = self._primitive_option("grasp_landing", "any")
         if mode not in ("clear", "enclosing"):
@@ -361,7 +361,7 @@ class Workcell:
                                     cfg.finger_thickness, cfg.finger_width)
             if opening is None:
                 return False
-            return mode == "clear" or encloses_something(h, row, col, theta, tip, opening,
+            return mode == "clear" or encloses_something(h, row, col, theta, tip,
                                                          self.workspace, cfg.finger_width)
 
         return check

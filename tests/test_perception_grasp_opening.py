@@ -94,23 +94,25 @@ def test_bad_geometry_is_refused_by_name(kw, name):
         fit_grasp_opening(cube_map(), ROW, COL, 0.0, 0.014, WS, **args)
 
 
-def encloses(h: np.ndarray, opening: float, theta: float = 0.0, tip: float = 0.002,
-             row: int = ROW, col: int = COL) -> bool:
-    return encloses_something(h, row, col, theta, tip, opening, WS, PAD_W)
+def encloses(h: np.ndarray, theta: float = 0.0, tip: float = 0.002, row: int = ROW,
+             col: int = COL) -> bool:
+    return encloses_something(h, row, col, theta, tip, WS, PAD_W)
 
 
-def test_jaw_on_bare_table_encloses_nothing_and_one_around_a_cube_does():
+def test_jaw_centred_on_bare_table_encloses_nothing_and_one_on_a_cube_does():
     h = cube_map()
-    assert encloses(h, 0.004, tip=0.014)  # centred on the cube: its top is between the pads
-    # 4 cm beside the cube along x (20 px): a 4 mm jaw sees bare table, a 10 cm one the cube
-    assert not encloses(h, 0.004, col=COL + 20)
-    assert encloses(h, 0.10, col=COL + 20)
-    assert not encloses(h, 0.10, theta=math.pi / 2, col=COL + 20)  # jaw along y misses it
+    assert encloses(h, tip=0.014)  # centred on the cube's top
+    assert encloses(h, theta=math.pi / 3, tip=0.014)
+    assert not encloses(h, col=COL + 20)  # 4 cm beside the cube, along the jaw: bare table
+    assert encloses(h, col=COL + 12)  # 2.4 cm along x: still on the cube (edge at 2.5 cm)
+    # beside it across the jaw, the centre line is pad-wide (+-1 cm): at 3 cm it still
+    # reaches the cube (edge at 2.5 cm), at 4 cm it does not
+    assert encloses(h, row=ROW + 15) and not encloses(h, row=ROW + 20)
 
 
 def test_jaw_inside_an_open_cup_encloses_nothing():
     """A cup 8 cm across with 3 mm walls seen from above: its floor stands 4 mm high, so a
-    jaw that fits inside it lands clear and closes on nothing; one across the wall does not."""
+    jaw that fits inside it lands clear and closes on nothing; one on the wall does not."""
     h = np.zeros(WS.shape)
     box(h, -0.04, 0.04, -0.04, 0.04, 0.09)
     inside = np.zeros(WS.shape)
@@ -119,12 +121,12 @@ def test_jaw_inside_an_open_cup_encloses_nothing():
     cup_floor_tip = 0.002
     w = clear_opening(h, ROW, COL, 0.0, cup_floor_tip, WS, MAX, 0.0, PAD_T, PAD_W)
     assert w is not None and w < 0.074 - 2 * PAD_T  # the pads fit inside the cup
-    assert not encloses(h, w, tip=cup_floor_tip)
-    assert encloses(h, 0.10, tip=cup_floor_tip, col=COL + 19)  # straddling the +x wall
+    assert not encloses(h, tip=cup_floor_tip)
+    assert encloses(h, tip=0.09 - 0.036, col=COL + 19)  # centred on the +x wall's rim
 
 
 def test_encloses_names_bad_geometry():
-    with pytest.raises(ValueError, match="opening"):
-        encloses(cube_map(), 0.0)
+    with pytest.raises(ValueError, match="finger_width"):
+        encloses_something(cube_map(), ROW, COL, 0.0, 0.0, WS, 0.0)
     with pytest.raises(ValueError, match="2-D"):
-        encloses_something(np.zeros(3), ROW, COL, 0.0, 0.0, 0.05, WS, PAD_W)
+        encloses_something(np.zeros(3), ROW, COL, 0.0, 0.0, WS, PAD_W)

@@ -47,9 +47,9 @@ class PrimitiveConfig:
     grasp_opening: str = "full"
     # "any": the agent's greedy grasp is the best Q (the paper). "clear": the best of the 300
     # highest-Q grasps whose pads can land clear (perception.grasp_opening.clear_opening), the
-    # best grasp where none can. "enclosing": ... whose pads land clear and enclose something
-    # (perception.grasp_opening.encloses_something). The labels' argmax takes the same check.
-    # Not the paper's: docs/EXPERIMENTS.md sections 13-14.
+    # best grasp where none can. "enclosing": ... whose pads land clear and whose centre line
+    # comes down on something (perception.grasp_opening.encloses_something). The labels'
+    # argmax takes the same check. Not the paper's: docs/EXPERIMENTS.md sections 13-14.
     grasp_landing: str = "any"
     grasp_clearance: float = 0.01  # m added to each side of a fitted opening while it stays clear
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
@@ -125,8 +125,8 @@ def validate(cfg: PrimitiveConfig) -> None:
                          f"'fit' (fitted to the heightmap), got {cfg.grasp_opening!r}")
     if cfg.grasp_landing not in GRASP_LANDINGS:
         raise ValueError(f"primitives.grasp_landing must be 'any' (the best Q), 'clear' (only "
-                         f"grasps whose pads land clear) or 'enclosing' (... and enclose "
-                         f"something), got {cfg.grasp_landing!r}")
+                         f"grasps whose pads land clear) or 'enclosing' (... and "
+                         f"centred on something), got {cfg.grasp_landing!r}")
     for name, low in (("grasp_clearance", 0.0), ("finger_thickness", 1e-4),
                       ("finger_width", 1e-4)):
         v = getattr(cfg, name)

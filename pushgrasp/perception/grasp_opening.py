@@ -11,8 +11,8 @@ sin theta)`` = ``(d col, d row)``. A finger pad whose inner face is ``d`` from t
 covers ``[d, d + thickness]`` along the jaw axis and ``width`` across it. A pad is *clear* when no
 pixel under it stands more than ``tolerance`` above the fingertips at the bottom of the descent;
 pixels outside the heightmap count as clear (nothing is known there). A jaw *encloses* something
-when a pixel between the pads' inner faces stands more than ``tolerance`` above the fingertips:
-a jaw that closes on nothing (bare table, the inside of an open cup) cannot grasp.
+when a pixel on its centre line between the pads stands more than ``tolerance`` above the
+fingertips: a jaw centred on nothing (bare table, the floor of an open cup) rarely grasps.
 """
 
 from __future__ import annotations
@@ -111,25 +111,25 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
 
 
 def encloses_something(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
-                       opening: float, workspace: Workspace, finger_width: float,
+                       workspace: Workspace, finger_width: float,
                        tolerance: float = BLOCKING_TOLERANCE) -> bool:
-    """Whether a jaw opened to ``opening`` (m) at pixel ``(row, col)``, closing along
-    ``theta``, has something to close on: a heightmap pixel between the pads' inner faces
-    (``finger_width`` across the jaw) more than ``tolerance`` above ``tip_height``.
+    """Whether a jaw at pixel ``(row, col)``, closing along ``theta``, comes down on
+    something: a heightmap pixel on its centre line between the pads (through the grasp point,
+    ``finger_width`` across the jaw, one pixel along it) more than ``tolerance`` above
+    ``tip_height``.
 
-    ``primitives.grasp_landing=enclosing`` skips grasps that land clear but enclose nothing:
-    the bare table beside an object, the floor of an open cup."""
+    ``primitives.grasp_landing=enclosing`` skips grasps that land clear but close on nothing
+    under their centre: the bare table beside an object (such grasps rely on dragging an
+    object in from the side), the floor of an open cup."""
     h = np.asarray(height, dtype=np.float64)
     if h.ndim != 2:
         raise ValueError(f"height must be a 2-D heightmap, got shape {h.shape}")
-    if not (math.isfinite(theta) and math.isfinite(tip_height) and opening > 0
-            and finger_width > 0):
-        raise ValueError(f"theta and tip_height must be finite and opening, finger_width > 0 m, "
-                         f"got {theta}, {tip_height}, {opening}, {finger_width}")
+    if not (math.isfinite(theta) and math.isfinite(tip_height) and finger_width > 0):
+        raise ValueError(f"theta and tip_height must be finite and finger_width > 0 m, "
+                         f"got {theta}, {tip_height}, {finger_width}")
     res = workspace.resolution
     ax, across = _jaw_axes(theta)
-    half = opening / 2 / res
-    a = np.arange(-half, half + 1e-9, 0.5)
+    a = np.array([-0.5, 0.0, 0.5])
     b = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
     aa, bb = np.meshgrid(a, b, indexing="ij")
     pts = np.array([row + 0.5, col + 0.5]) + (ax * aa[..., None] + across * bb[..., None]
