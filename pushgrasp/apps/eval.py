@@ -118,7 +118,7 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
     # a workcell that cannot tell pushed-out objects apart (the real robot) reports None
     pushed_out = getattr(workcell, "objects_pushed_out", lambda: None)
     agent = getattr(policy, "agent", None)
-    if agent is not None:  # primitives.grasp_landing=clear: grasps whose pads land clear
+    if agent is not None:  # primitives.grasp_landing=clear|enclosing: the finger check
         agent.landing_check = getattr(workcell, "landing_check", None)
     hm = workcell.observe()
     rows: list[dict] = []
