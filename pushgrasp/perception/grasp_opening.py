@@ -26,19 +26,19 @@ from pushgrasp.workspace import Workspace
 BLOCKING_TOLERANCE = 0.005  # m: a pixel this little above the fingertips is not in the way
 
 
-def _pad_clear(height: np.ndarray, rows: np.ndarray, cols: np.ndarray, limit: float) -> bool:
+def _highest(height: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> float | None:
+    """The highest of the sampled pixels that lie on the heightmap; None if none does."""
     inside = (rows >= 0) & (rows < height.shape[0]) & (cols >= 0) & (cols < height.shape[1])
     if not inside.any():
-        return True
-    return bool(np.max(height[rows[inside], cols[inside]]) <= limit)
+        return None
+    return float(np.max(height[rows[inside], cols[inside]]))
 
 
-def _pad_samples(finger_thickness: float, finger_width: float, res: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Sample offsets (pixels) of one pad, along the jaw from its inner face and across it."""
-    a = np.arange(0.0, finger_thickness + 1e-9, res * 0.5) / res
-    b = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
-    return np.meshgrid(a, b, indexing="ij")
+def _samples(along: np.ndarray, finger_width: float, res: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Sample offsets (pixels): ``along`` the jaw by the pad's width across it."""
+    across = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
+    return np.meshgrid(along, across, indexing="ij")
 
 
 def _jaw_axes(theta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -49,6 +49,16 @@ def _jaw_axes(theta: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _pixels(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.floor(points[:, 0]).astype(int), np.floor(points[:, 1]).astype(int)
+
+
+def _heightmap(height: np.ndarray, theta: float, tip_height: float) -> np.ndarray:
+    """``height`` as a float array, after checking it and the jaw's angle and tip height."""
+    h = np.asarray(height, dtype=np.float64)
+    if h.ndim != 2:
+        raise ValueError(f"height must be a 2-D heightmap, got shape {h.shape}")
+    if not (math.isfinite(theta) and math.isfinite(tip_height)):
+        raise ValueError(f"theta and tip_height must be finite, got {theta}, {tip_height}")
+    return h
 
 
 def fit_grasp_opening(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
@@ -73,11 +83,7 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
                   tolerance: float = BLOCKING_TOLERANCE) -> float | None:
     """:func:`fit_grasp_opening`'s opening, or None where no opening up to ``max_width`` lets
     both pads land clear (``primitives.grasp_landing=clear`` skips such grasps)."""
-    h = np.asarray(height, dtype=np.float64)
-    if h.ndim != 2:
-        raise ValueError(f"height must be a 2-D heightmap, got shape {h.shape}")
-    if not (math.isfinite(theta) and math.isfinite(tip_height)):
-        raise ValueError(f"theta and tip_height must be finite, got {theta}, {tip_height}")
+    h = _heightmap(height, theta, tip_height)
     for name, v in (("max_width", max_width), ("finger_thickness", finger_thickness),
                     ("finger_width", finger_width)):
         if not v > 0:
@@ -86,15 +92,16 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
         raise ValueError(f"clearance must be >= 0 m, got {clearance}")
     res = workspace.resolution
     ax, across = _jaw_axes(theta)
-    aa, bb = _pad_samples(finger_thickness, finger_width, res)
+    aa, bb = _samples(np.arange(0.0, finger_thickness + 1e-9, res * 0.5) / res, finger_width,
+                      res)  # one pad, from its inner face
     limit = float(tip_height) + tolerance
     centre = np.array([row + 0.5, col + 0.5])
 
     def clear(d: float) -> bool:
         for sign in (1.0, -1.0):
             off = sign * ax * (d / res + aa[..., None]) + across * bb[..., None]
-            rr, cc = _pixels(centre + off.reshape(-1, 2))
-            if not _pad_clear(h, rr, cc, limit):
+            top = _highest(h, *_pixels(centre + off.reshape(-1, 2)))
+            if top is not None and top > limit:  # pixels off the map count as clear
                 return False
         return True
 
@@ -121,21 +128,12 @@ def encloses_something(height: np.ndarray, row: int, col: int, theta: float, tip
     ``primitives.grasp_landing=enclosing`` skips grasps that land clear but close on nothing
     under their centre: the bare table beside an object (such grasps rely on dragging an
     object in from the side), the floor of an open cup."""
-    h = np.asarray(height, dtype=np.float64)
-    if h.ndim != 2:
-        raise ValueError(f"height must be a 2-D heightmap, got shape {h.shape}")
-    if not (math.isfinite(theta) and math.isfinite(tip_height) and finger_width > 0):
-        raise ValueError(f"theta and tip_height must be finite and finger_width > 0 m, "
-                         f"got {theta}, {tip_height}, {finger_width}")
-    res = workspace.resolution
+    h = _heightmap(height, theta, tip_height)
+    if not finger_width > 0:
+        raise ValueError(f"finger_width must be > 0 m, got {finger_width}")
     ax, across = _jaw_axes(theta)
-    a = np.array([-0.5, 0.0, 0.5])
-    b = np.arange(-finger_width / 2, finger_width / 2 + 1e-9, res * 0.5) / res
-    aa, bb = np.meshgrid(a, b, indexing="ij")
+    aa, bb = _samples(np.array([-0.5, 0.0, 0.5]), finger_width, workspace.resolution)
     pts = np.array([row + 0.5, col + 0.5]) + (ax * aa[..., None] + across * bb[..., None]
                                                ).reshape(-1, 2)
-    rr, cc = _pixels(pts)
-    inside = (rr >= 0) & (rr < h.shape[0]) & (cc >= 0) & (cc < h.shape[1])
-    if not inside.any():
-        return False
-    return bool(np.max(h[rr[inside], cc[inside]]) > float(tip_height) + tolerance)
+    top = _highest(h, *_pixels(pts))
+    return top is not None and top > float(tip_height) + tolerance
