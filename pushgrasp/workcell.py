@@ -59,6 +59,11 @@ RESET_OUT = "object out of workspace"
 RESET_FAULT = "fault"
 
 
+def rotation_theta(rotation: int) -> float:
+    """The angle (rad) of rotation index ``rotation``: ``rotation * 2 pi / N_ROTATIONS``."""
+    return rotation * 2.0 * math.pi / N_ROTATIONS
+
+
 @dataclass
 class Action:
     """What the agent chose: a primitive at a heightmap pixel and one of 36 rotations."""
@@ -71,7 +76,7 @@ class Action:
 
     @property
     def theta(self) -> float:
-        return self.rotation * 2.0 * math.pi / N_ROTATIONS
+        return rotation_theta(self.rotation)
 
 
 @dataclass
@@ -355,7 +360,7 @@ class Workcell:
         full = grasp_full_opening(cfg, self.gripper.max_width)
 
         def check(rotation: int, row: int, col: int) -> bool:
-            theta = rotation * 2.0 * math.pi / N_ROTATIONS
+            theta = rotation_theta(rotation)
             tip = grasp_tip_height(cfg, float(h[row, col]))
             opening = clear_opening(h, row, col, theta, tip, self.workspace, full, 0.0,
                                     cfg.finger_thickness, cfg.finger_width)

@@ -73,7 +73,7 @@ class SyntheticWorkcell:
 
     def execute(self, action: Action, heightmaps: Heightmaps) -> Outcome:
         self.actions += 1
-        theta = action.rotation * 2.0 * math.pi / 36
+        theta = action.theta
         pos = (*self.workspace.pixel_to_xy(action.row, action.col), 0.0)
         success = False
         if action.primitive == "grasp":
