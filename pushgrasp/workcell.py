@@ -141,6 +141,38 @@ def _refusal_types() -> tuple[type[BaseException], ...]:
     return tuple(types)
 
 
+@dataclass(frozen=True)
+class GraspLanding:
+    """The landing check of ``primitives.grasp_landing`` (``clear`` or ``enclosing``) for one
+    gripper and workspace: ``rule(height)`` is ``(rotation, row, col) -> bool`` on that
+    heightmap. Plain data, so it pickles (the Ape-X learner takes its actors' rule)."""
+
+    mode: str
+    primitive: Any  # control.motion.PrimitiveConfig
+    max_width: float  # m, the gripper's full opening
+    workspace: Workspace
+
+    def __call__(self, height: np.ndarray) -> Callable[[int, int, int], bool]:
+        from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
+        from pushgrasp.perception.grasp_opening import clear_opening, encloses_something
+
+        cfg, h, ws = self.primitive, np.asarray(height), self.workspace
+        full = grasp_full_opening(cfg, self.max_width)
+        enclosing = self.mode == "enclosing"
+
+        def check(rotation: int, row: int, col: int) -> bool:
+            theta = rotation_theta(rotation)
+            tip = grasp_tip_height(cfg, float(h[row, col]))
+            opening = clear_opening(h, row, col, theta, tip, ws, full, 0.0,
+                                    cfg.finger_thickness, cfg.finger_width)
+            if opening is None:
+                return False
+            return not enclosing or encloses_something(h, row, col, theta, tip, ws,
+                                                       cfg.finger_width)
+
+        return check
+
+
 class Workcell:
     """Observe heightmaps and execute push/grasp actions on a robot, simulated or real.
 
@@ -343,33 +375,24 @@ class Workcell:
                                   cfg.grasp_clearance, cfg.finger_thickness, cfg.finger_width)
         return replace(cfg, grasp_width=width)
 
+    def landing_rule(self) -> GraspLanding | None:
+        """``primitives.grasp_landing`` as a picklable rule on heightmaps (a learner in another
+        process rebuilds the same check from it); None with ``any``."""
+        mode = self._primitive_option("grasp_landing", "any")
+        if mode not in ("clear", "enclosing"):
+            return None
+        from pushgrasp.control.motion import as_config
+
+        return GraspLanding(mode, as_config(self.primitive_cfg), float(self.gripper.max_width),
+                            self.workspace)
+
     def landing_check(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """With ``primitives.grasp_landing: clear``: ``(rotation, row, col) -> bool``, whether
         a grasp there on ``height`` can open so that both pads land clear; with
         ``enclosing``: ... and something stands under the jaw's centre line. The agent skips grasps
         it refuses. None with ``any``."""
-        mode = self._primitive_option("grasp_landing", "any")
-        if mode not in ("clear", "enclosing"):
-            return None
-        from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
-        from pushgrasp.control.motion import as_config
-        from pushgrasp.perception.grasp_opening import clear_opening, encloses_something
-
-        cfg = as_config(self.primitive_cfg)
-        h = np.asarray(height)
-        full = grasp_full_opening(cfg, self.gripper.max_width)
-
-        def check(rotation: int, row: int, col: int) -> bool:
-            theta = rotation_theta(rotation)
-            tip = grasp_tip_height(cfg, float(h[row, col]))
-            opening = clear_opening(h, row, col, theta, tip, self.workspace, full, 0.0,
-                                    cfg.finger_thickness, cfg.finger_width)
-            if opening is None:
-                return False
-            return mode == "clear" or encloses_something(h, row, col, theta, tip,
-                                                         self.workspace, cfg.finger_width)
-
-        return check
+        rule = self.landing_rule()
+        return rule(height) if rule is not None else None
 
     def _after_sim_action(self, action: Action, success: bool, fault: str | None
                           ) -> tuple[str | None, int]:

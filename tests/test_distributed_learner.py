@@ -68,13 +68,18 @@ def test_two_actors_train_survive_a_kill_checkpoint_and_resume(tmp_path, ray_loc
     from pushgrasp.distributed.learner import ApeXTrainer
 
     run_dir = tmp_path / "run"
-    cfg = train_cfg(run_dir, "iterations=5", "trainer.actors=2", "trainer.checkpoint_every=2")
+    cfg = train_cfg(run_dir, "iterations=5", "trainer.actors=2", "trainer.checkpoint_every=2",
+                    "primitives=landing")
     lc = learning_config(cfg, str(run_dir))
     perception = to_objects(cfg, "perception")["perception"]
     trainer = ApeXTrainer(lc, workcell_factory(cfg), RayConfig(),
                           LearnerConfig(publish_every=2), normalization=perception.normalize,
                           change=perception.change)
     try:
+        # the learner relabels with the grasps its actors may select (primitives=landing)
+        rule = trainer.agent.landing_check
+        assert rule is not None and rule.mode == "enclosing"
+        assert rule.primitive.grasp_opening == "fit"
         trainer.step()
         trainer.step()
         victim = trainer.actor_handles[0]

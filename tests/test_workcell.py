@@ -396,3 +396,34 @@ def test_enclosing_landing_check_also_refuses_a_jaw_that_closes_on_nothing():
               for mode in ("clear", "enclosing")}
     assert checks["clear"](0, 112, 112) and checks["enclosing"](0, 112, 112)
     assert checks["clear"](0, 112, 160) and not checks["enclosing"](0, 112, 160)
+
+
+def test_landing_rule_pickles_and_checks_as_the_workcell_does():
+    """Workcell.landing_rule: plain data that survives pickling (the Ape-X learner gets it from
+    an actor) and, on a heightmap, accepts exactly the grasps the workcell's check accepts."""
+    import pickle
+
+    from pushgrasp.control.config import PrimitiveConfig
+    from pushgrasp.workcell import GraspLanding
+
+    ws = Workspace()
+    rng = np.random.default_rng(4)
+    height = np.zeros(ws.shape, np.float32)
+    for r, c in rng.integers(20, 200, size=(12, 2)):
+        height[r:r + 20, c:c + 20] = rng.uniform(0.02, 0.06)
+    gripper = FakeDevice()
+    gripper.max_width = 0.11
+    cell = Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                    PrimitiveConfig(grasp_landing="enclosing", grasp_width=0.06))
+    rule = pickle.loads(pickle.dumps(cell.landing_rule()))
+    assert isinstance(rule, GraspLanding) and rule == cell.landing_rule()
+    assert rule.mode == "enclosing" and rule.max_width == 0.11
+    mine, theirs = rule(height), cell.landing_check(height)
+    trials = [tuple(int(v) for v in t) for t in zip(rng.integers(36, size=400),
+                                                     rng.integers(224, size=400),
+                                                     rng.integers(224, size=400), strict=True)]
+    verdicts = [mine(*t) for t in trials]
+    assert verdicts == [theirs(*t) for t in trials]
+    assert 0 < sum(verdicts) < len(verdicts)  # both kinds occur: the comparison means something
+    assert Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                    PrimitiveConfig()).landing_rule() is None

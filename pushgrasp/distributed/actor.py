@@ -94,6 +94,12 @@ class ExperienceActor:
     def heightmap_size(self) -> int:
         return int(self.workcell.workspace.shape[0])
 
+    def landing_rule(self) -> Any:
+        """The workcell's picklable landing check (``Workcell.landing_rule``), None if it has
+        none: the learner labels with the grasps this actor may select."""
+        rule = getattr(self.workcell, "landing_rule", None)
+        return rule() if callable(rule) else None
+
     def _load(self, online: WeightsBox, version: int, target: WeightsBox,
               target_version: int) -> None:
         """Fetch the online weights if newer than ours, the target's if synced since."""

@@ -117,6 +117,8 @@ class ApeXTrainer(Trainer):
             self._handles = [self._make(i, 0) for i in range(n)]
             size = int(ray.get(self._handles[0].heightmap_size.remote()))
             super().__init__(cfg, _LearnerSide(size), normalization, change, callback=callback)
+            # primitives.grasp_landing: relabelled futures range over the grasps actors select
+            self.agent.landing_check = ray.get(self._handles[0].landing_rule.remote())
         except BaseException:
             self._shutdown()
             raise
