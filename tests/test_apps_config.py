@@ -1,5 +1,6 @@
 """Every app config composes with each option of each group; bad overrides fail naming the key."""
 
+import dataclasses
 from importlib import resources
 from pathlib import Path
 
@@ -170,3 +171,10 @@ def test_landing_primitives_preset_is_the_default_with_the_finger_check(hydra_ct
     assert (base.grasp_opening, base.grasp_landing) == ("full", "any")  # the paper's
     assert (landing.grasp_opening, landing.grasp_landing) == ("fit", "enclosing")
     assert landing.grasp_depth == base.grasp_depth and landing.grasp_width is None
+
+
+def test_landing_soft_preset_is_landing_with_a_20_newton_close(hydra_ctx):
+    landing = to_objects(_compose("eval", ["primitives=landing"]), "primitives")["primitives"]
+    soft = to_objects(_compose("eval", ["primitives=landing_soft"]), "primitives")["primitives"]
+    assert landing.grasp_force == 40.0 and soft.grasp_force == 20.0
+    assert dataclasses.replace(soft, grasp_force=40.0) == landing
