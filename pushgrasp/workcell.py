@@ -158,7 +158,7 @@ class GraspLanding:
 
         cfg, h, ws = self.primitive, np.asarray(height), self.workspace
         full = grasp_full_opening(cfg, self.max_width)
-        enclosing = self.mode == "enclosing"
+        enclosing, both_sides = self.mode in ("enclosing", "centred"), self.mode == "centred"
 
         def check(rotation: int, row: int, col: int) -> bool:
             theta = rotation_theta(rotation)
@@ -168,7 +168,7 @@ class GraspLanding:
             if opening is None:
                 return False
             return not enclosing or encloses_something(h, row, col, theta, tip, ws,
-                                                       cfg.finger_width)
+                                                       cfg.finger_width, both_sides=both_sides)
 
         return check
 
@@ -379,7 +379,7 @@ class Workcell:
         """``primitives.grasp_landing`` as a picklable rule on heightmaps (a learner in another
         process rebuilds the same check from it); None with ``any``."""
         mode = self._primitive_option("grasp_landing", "any")
-        if mode not in ("clear", "enclosing"):
+        if mode not in ("clear", "enclosing", "centred"):
             return None
         from pushgrasp.control.motion import as_config
 

@@ -110,6 +110,30 @@ def test_jaw_centred_on_bare_table_encloses_nothing_and_one_on_a_cube_does():
     assert encloses(h, row=ROW + 15) and not encloses(h, row=ROW + 20)
 
 
+def test_centred_jaw_needs_the_object_on_both_sides_of_the_grasp_point_across_the_jaw():
+    """both_sides (grasp_landing=centred): a grasp point 3 cm beside a 5 cm cube, across the
+    jaw, reaches it with the pad's edge only (``enclosing`` takes it; the closing jaw would
+    squeeze the cube sideways): refused; 2 cm off, on the cube 5 mm inside its edge: taken; at
+    the edge along the jaw axis: taken (the pads close on it squarely); and a jaw over the
+    6 mm gap between two blocks has one on each side: taken."""
+    h = cube_map()
+
+    def centred(h, row=ROW, col=COL, theta=0.0):
+        return encloses_something(h, row, col, theta, 0.014, WS, PAD_W, both_sides=True)
+
+    assert centred(h) and centred(h, row=ROW + 10) and centred(h, row=ROW - 10)
+    assert encloses(h, row=ROW + 15, tip=0.014) and not centred(h, row=ROW + 15)
+    assert not centred(h, row=ROW - 14) and not centred(h, row=ROW + 13)
+    assert centred(h, col=COL + 12)  # 2.4 cm along the jaw axis
+    # the jaw turned 90 deg (closing along y): along and across swap
+    assert centred(h, row=ROW + 12, theta=math.pi / 2)
+    assert not centred(h, col=COL + 15, theta=math.pi / 2)
+    pair = np.zeros(WS.shape)
+    box(pair, -0.05, 0.05, -0.053, -0.003, 0.05)
+    box(pair, -0.05, 0.05, 0.003, 0.053, 0.05)
+    assert centred(pair) and not centred(pair, row=ROW + 30)
+
+
 def test_jaw_inside_an_open_cup_encloses_nothing():
     """A cup 8 cm across with 3 mm walls seen from above: its floor stands 4 mm high, so a
     jaw that fits inside it lands clear and closes on nothing; one on the wall does not."""

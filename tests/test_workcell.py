@@ -396,6 +396,12 @@ def test_enclosing_landing_check_also_refuses_a_jaw_that_closes_on_nothing():
               for mode in ("clear", "enclosing")}
     assert checks["clear"](0, 112, 112) and checks["enclosing"](0, 112, 112)
     assert checks["clear"](0, 112, 160) and not checks["enclosing"](0, 112, 160)
+    # grasp_landing=centred: 3 cm beside the cube across the jaw (rows follow y; rotation 0
+    # closes along x) only the pad's edge reaches it: "enclosing" takes it, "centred" does not
+    centred = Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                       PrimitiveConfig(grasp_landing="centred")).landing_check(height)
+    assert centred(0, 112, 112) and checks["enclosing"](0, 127, 112)
+    assert not centred(0, 127, 112) and not centred(0, 112, 160)
 
 
 def test_landing_rule_pickles_and_checks_as_the_workcell_does():

@@ -48,8 +48,10 @@ class PrimitiveConfig:
     # "any": the agent's greedy grasp is the best Q (the paper). "clear": the best of the 300
     # highest-Q grasps whose pads can land clear (perception.grasp_opening.clear_opening), the
     # best grasp where none can. "enclosing": ... whose pads land clear and whose centre line
-    # comes down on something (perception.grasp_opening.encloses_something). The labels'
-    # argmax takes the same check. Not the paper's: docs/EXPERIMENTS.md sections 13-14.
+    # comes down on something (perception.grasp_opening.encloses_something). "centred": ...
+    # and on something on both sides of the grasp point across the jaw (the object spans the
+    # grasp point rather than lying beside it). The labels' argmax takes the same check. Not
+    # the paper's: docs/EXPERIMENTS.md sections 13-15.
     grasp_landing: str = "any"
     grasp_clearance: float = 0.01  # m added to each side of a fitted opening while it stays clear
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
@@ -84,7 +86,7 @@ class PrimitiveConfig:
         validate(self)
 
 
-GRASP_LANDINGS = ("any", "clear", "enclosing")
+GRASP_LANDINGS = ("any", "clear", "enclosing", "centred")
 
 
 def grasp_tip_height(cfg: PrimitiveConfig, surface: float) -> float:
@@ -125,8 +127,9 @@ def validate(cfg: PrimitiveConfig) -> None:
                          f"'fit' (fitted to the heightmap), got {cfg.grasp_opening!r}")
     if cfg.grasp_landing not in GRASP_LANDINGS:
         raise ValueError(f"primitives.grasp_landing must be 'any' (the best Q), 'clear' (only "
-                         f"grasps whose pads land clear) or 'enclosing' (... and "
-                         f"centred on something), got {cfg.grasp_landing!r}")
+                         f"grasps whose pads land clear), 'enclosing' (... and centred on "
+                         f"something) or 'centred' (... on both sides of the grasp point), got "
+                         f"{cfg.grasp_landing!r}")
     for name, low in (("grasp_clearance", 0.0), ("finger_thickness", 1e-4),
                       ("finger_width", 1e-4)):
         v = getattr(cfg, name)

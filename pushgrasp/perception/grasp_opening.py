@@ -119,21 +119,27 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
 
 def encloses_something(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
                        workspace: Workspace, finger_width: float,
-                       tolerance: float = BLOCKING_TOLERANCE) -> bool:
+                       tolerance: float = BLOCKING_TOLERANCE, both_sides: bool = False) -> bool:
     """Whether a jaw at pixel ``(row, col)``, closing along ``theta``, comes down on
     something: a heightmap pixel on its centre line between the pads (through the grasp point,
     ``finger_width`` across the jaw, one pixel along it) more than ``tolerance`` above
-    ``tip_height``.
+    ``tip_height``. ``both_sides``: on each side of the grasp point across the jaw (the
+    object spans the grasp point; one lying beside it, reached by the pad's edge only, is
+    squeezed sideways out of the closing jaw).
 
     ``primitives.grasp_landing=enclosing`` skips grasps that land clear but close on nothing
     under their centre: the bare table beside an object (such grasps rely on dragging an
-    object in from the side), the floor of an open cup."""
+    object in from the side), the floor of an open cup; ``centred`` also skips grasps at an
+    object's edge."""
     h = _heightmap(height, theta, tip_height)
     if not finger_width > 0:
         raise ValueError(f"finger_width must be > 0 m, got {finger_width}")
     ax, across = _jaw_axes(theta)
     aa, bb = _samples(np.array([-0.5, 0.0, 0.5]), finger_width, workspace.resolution)
-    pts = np.array([row + 0.5, col + 0.5]) + (ax * aa[..., None] + across * bb[..., None]
-                                               ).reshape(-1, 2)
-    top = _highest(h, *_pixels(pts))
-    return top is not None and top > float(tip_height) + tolerance
+    pts = np.array([row + 0.5, col + 0.5]) + ax * aa[..., None] + across * bb[..., None]
+    sides = (bb < 0, bb > 0) if both_sides else (np.ones_like(bb, dtype=bool),)
+    for side in sides:
+        top = _highest(h, *_pixels(pts[side].reshape(-1, 2)))
+        if top is None or not top > float(tip_height) + tolerance:
+            return False
+    return True
