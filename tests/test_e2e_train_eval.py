@@ -89,6 +89,7 @@ def test_train_then_evaluate_challenging_case(tmp_path):
         fcfg = compose("eval", overrides=[
             f"checkpoint={train_dir}/checkpoint.pt", "scenario=file",
             f"scenario.testcase={case}", "runs=2", "max_actions=2", "qmap_pngs=0",
+            "primitives.grasp_force=20",
             f"output_dir={tmp_path / 'eval_file'}", "progress=false"])
         fpaths = run_eval(fcfg, str(tmp_path / "eval_file"))
 
@@ -120,6 +121,9 @@ def test_train_then_evaluate_challenging_case(tmp_path):
     assert cells[1] == f"{want['completion']:.1f} %"
     assert "Table 3." in md and "eq. 46" in md
     assert "- trained for: 6 training iterations" in md  # the resumed run's checkpoint
+    assert "- primitives: the defaults (the paper's)" in md
+    assert report["meta"]["primitives_changed"] == {}
+    assert report["meta"]["primitives"]["grasp_force"] == 40.0
 
     # Q-map PNGs of the expected size, not blank
     pngs = report["meta"]["qmaps"]
@@ -132,4 +136,8 @@ def test_train_then_evaluate_challenging_case(tmp_path):
     assert list(frep["scenarios"]) == ["two_cubes"]
     assert frep["scenarios"]["two_cubes"]["metrics"]["runs"] == 2
     assert all(r["n_objects"] == 2 for r in frep["scenarios"]["two_cubes"]["runs"])
-    assert "Other scenarios" in open(fpaths["markdown"]).read()
+    fmd = open(fpaths["markdown"]).read()
+    assert "Other scenarios" in fmd
+    # a report names the primitives it was measured with where they are not the defaults
+    assert frep["meta"]["primitives_changed"] == {"grasp_force": 20.0}
+    assert "- primitives: `grasp_force=20.0` (the rest the defaults)" in fmd

@@ -85,6 +85,16 @@ def find_run_config(checkpoint: str) -> str | None:
     return None
 
 
+def primitives_changed(cfg: DictConfig) -> dict[str, Any]:
+    """The ``primitives`` keys whose value differs from the defaults (the paper's primitives,
+    ``control.config.PrimitiveConfig``): what a report must name to be reproduced."""
+    from pushgrasp.control.config import PrimitiveConfig
+
+    given = OmegaConf.to_container(cfg.primitives, resolve=True)
+    default = dataclasses.asdict(PrimitiveConfig())
+    return {k: v for k, v in given.items() if default.get(k, object()) != v}
+
+
 def safe_name(name: str) -> str:
     return name.replace("/", "_").replace(os.sep, "_")
 
@@ -287,6 +297,8 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
             "robot": robot_backend(cfg),
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
             "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
+            "primitives_changed": primitives_changed(cfg),
+            "primitives": OmegaConf.to_container(cfg.primitives, resolve=True),
             "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "episode_log": "episodes.jsonl", "qmaps": [os.path.relpath(p, out_dir) for p in images]}
     paths = write_report(out_dir, metrics, per_run, meta, int(cfg.max_failures),

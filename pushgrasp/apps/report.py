@@ -115,6 +115,11 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
                 lines.append(f"- trained for: {value}")
                 continue
             lines.append(f"- {key.replace('_', ' ')}: `{value}`")
+    if "primitives_changed" in meta:
+        changed = meta["primitives_changed"]
+        lines.append("- primitives: " + (", ".join(f"`{k}={v}`" for k, v in changed.items())
+                                         + " (the rest the defaults)" if changed
+                                         else "the defaults (the paper's)"))
     lines.append("")
     for fam, title in FAMILIES:
         names = [n for n in metrics if family(n) == fam]

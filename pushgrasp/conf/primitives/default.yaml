@@ -8,7 +8,7 @@ grasp_depth: 0.036         # paper: 3 cm; 3.6 cm holds round bodies (see Primiti
 grasp_min_height: 0.002    # fingertips 2 mm above the table at the lowest (flat objects)
 grasp_width: null          # null: open fully (RG2 110 mm)
 grasp_opening: full        # full: open to grasp_width (paper); fit: just clear of neighbours
-grasp_landing: any         # any: greedy grasp = best Q (paper); clear: best Q whose pads land clear; enclosing: ... and centred on something
+grasp_landing: any         # any: greedy grasp = best Q (paper); clear: best Q whose pads land clear; enclosing: ... and centred on something; centred: ... on both sides of the grasp point
 grasp_clearance: 0.01      # m per side added to a fitted opening while it stays clear
 finger_thickness: 0.010    # m, RG2 pad along the jaw (fitted opening)
 finger_width: 0.020        # m, RG2 pad across the jaw
