@@ -332,3 +332,12 @@ def test_labels_future_term_takes_its_max_over_the_grasps_the_landing_check_acce
                                                                             abs=1e-6)
             target = a.q_maps(hm.color, hm.height, network="target")["grasp"]
             assert value == pytest.approx(float(target[r, row, col]), abs=1e-6)
+            # the argmax as an Action: what the next greedy selection on these maps takes
+            maps = a.q_maps(hm.color, hm.height)
+            again = a.action_at(best, maps)
+            assert again == a.select(hm.color, hm.height, 0, np.random.default_rng(0),
+                                     explore=False, maps=maps).action
+            assert a.select(hm.color, hm.height, 0, np.random.default_rng(0), explore=False,
+                            maps=maps, greedy=again).action is again
+            with pytest.raises(ValueError, match="pass maps="):
+                a.select(hm.color, hm.height, 0, np.random.default_rng(0), greedy=again)

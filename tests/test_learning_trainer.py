@@ -383,3 +383,42 @@ def test_trainer_wires_the_landing_check_into_selection_and_the_labels_argmax(tm
     stored = b.next_action[(b.next_action[:, 0] == 1)]
     assert len(stored) and (stored[:, 3] % 2 == 0).all()
     assert wc.checked >= 2 * len(rows) - 2  # selection and label, per iteration
+
+
+def test_the_next_selection_takes_the_bootstrap_argmax_and_chooses_the_same(tmp_path):
+    """future_value=double: the label's argmax on s' is the next greedy action, so the next
+    selection takes it (Agent.action_at) instead of searching the same maps again: one landing
+    search per iteration instead of two, and the same run, action for action and weight for
+    weight, as one that searches again."""
+    class CountingWorkcell(EvenColumnsWorkcell):
+        candidates = 0
+
+        def landing_check(self, height):
+            accepts = super().landing_check(height)
+
+            def check(rotation, row, col):
+                self.candidates += 1
+                return accepts(rotation, row, col)
+
+            return check
+
+    def run(run_dir, reuse):
+        cfg = config(run_dir, iterations=12, checkpoint_every=100)
+        cfg.agent.future_value = "double"
+        wc = CountingWorkcell(size=SIZE, n_objects=3, seed=0, block_half=4, push_pixels=8)
+        t = Trainer(cfg, wc)
+        if not reuse:
+            t.agent.action_at = lambda code, maps: None  # select searches its maps again
+        t.run()
+        rows = [{k: v for k, v in r.items() if not k.startswith("seconds")}
+                for r in read_log(t.log_path)]
+        return rows, wc.candidates, t.agent.online.state_dict()
+
+    rows, checks, weights = run(tmp_path / "reuse", True)
+    rows_again, checks_again, weights_again = run(tmp_path / "again", False)
+    assert rows == rows_again and len(rows) == 12
+    assert any(not r["explored"] for r in rows) and any(r["explored"] for r in rows)
+    assert all(torch.equal(weights[k], weights_again[k]) for k in weights)
+    greedy_after_bootstrap = sum(not r["explored"] for r in rows[1:])
+    assert checks_again - checks >= greedy_after_bootstrap > 0
+

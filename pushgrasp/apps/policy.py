@@ -71,6 +71,7 @@ class OnlineLearningPolicy:
         self._trained = {k: v.detach().clone() for k, v in agent.online.state_dict().items()}
         self._rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
         self._maps: dict | None = None  # online maps of the current state, from the bootstrap
+        self._greedy: Any = None  # the greedy action on _maps (the bootstrap's argmax)
         self.reset()
 
     def reset(self) -> None:
@@ -79,11 +80,12 @@ class OnlineLearningPolicy:
         a.online.load_state_dict(self._trained)
         a.sync_target()
         a.optimizer.state.clear()  # Agent.learn sets the rate (cfg.learning_rate) at each step
-        a.updates, self._maps = 0, None
+        a.updates, self._maps, self._greedy = 0, None, None
 
     def __call__(self, hm: Any) -> Decision:
-        sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False, maps=self._maps)
-        self._maps = None
+        sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False, maps=self._maps,
+                                greedy=self._greedy)
+        self._maps = self._greedy = None
         return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
 
     def learn(self, hm: Any, action: Any, executed: bool, grasp_success: bool,
@@ -97,7 +99,8 @@ class OnlineLearningPolicy:
         a = self.agent
         r = reward(action.primitive, executed, grasp_success, change_detected, a.cfg, a.ablation)
         terminal = a.no_future(False, change_detected, grasp_success)
-        nv, _, self._maps = a.bootstrap(hm_next.color, hm_next.height, terminal)
+        nv, best, self._maps = a.bootstrap(hm_next.color, hm_next.height, terminal)
+        self._greedy = a.action_at(best, self._maps)  # the next decision, found already
         label = float(a.labels([r], [nv], [terminal])[0])
         a.learn(hm.color, hm.height, [PRIMITIVES.index(action.primitive)], [action.rotation],
                 [action.row], [action.col], [label])

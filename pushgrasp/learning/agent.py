@@ -253,18 +253,23 @@ class Agent:
 
     def select(self, color: np.ndarray, height: np.ndarray, iteration: int,
                rng: np.random.Generator, explore: bool = True,
-               maps: dict[str, torch.Tensor] | None = None) -> Selection:
+               maps: dict[str, torch.Tensor] | None = None,
+               greedy: Action | None = None) -> Selection:
         """Epsilon-greedy action at ``iteration`` (``explore=False``: greedy, epsilon 0).
 
-        ``maps``: the online Q maps of this heightmap when already computed (``double`` labels).
+        ``maps``: the online Q maps of this heightmap when already computed (``double`` labels);
+        ``greedy``: :meth:`greedy`'s action on those maps when already found (the argmax of
+        :meth:`bootstrap`, :meth:`action_at`), which spares a second landing search.
         """
+        if greedy is not None and maps is None:
+            raise ValueError("select: greedy= is the greedy action on given maps; pass maps=")
         maps = self.q_maps(color, height) if maps is None else maps
         masks = self.action_masks(height)
         landing = self._landing_on(height)
         eps = self.epsilon(iteration) if explore else 0.0
         explored = bool(explore and rng.random() < eps)
         if not explored:
-            action = self.greedy(maps, masks, landing)
+            action = greedy if greedy is not None else self.greedy(maps, masks, landing)
         elif self.cfg.exploration == "primitive":
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             action = self.greedy({p: maps[p]}, masks, landing)
@@ -334,6 +339,17 @@ class Agent:
         best = self.action_code(self.greedy(maps, self.action_masks(height),
                                             self._landing_on(height)))
         return float(self.target_values_at(color, height, best)[0]), best, maps
+
+    @staticmethod
+    def action_at(code: np.ndarray | None, maps: dict[str, torch.Tensor] | None
+                  ) -> Action | None:
+        """The :class:`Action` of ``code`` (as :meth:`action_code`) with its Q on ``maps``;
+        None if either is None (:meth:`bootstrap` found no argmax)."""
+        if code is None or maps is None:
+            return None
+        p, r, row, col = (int(v) for v in code)
+        name = PRIMITIVES[p]
+        return Action(name, r, row, col, float(maps[name][r, row, col]))
 
     def no_future(self, done: bool, change_detected: bool, grasp_success: bool) -> bool:
         """Whether a new transition's label has no future term: the scene was reset after it

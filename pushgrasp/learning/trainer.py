@@ -212,6 +212,7 @@ class Trainer:
         self._dirty = False
         self._state: Any = None  # current heightmaps; None: reset the scene at the next step
         self._maps: Any = None  # online Q maps of _state (future_value=double), else None
+        self._greedy: Any = None  # the greedy action on _maps (bootstrap's argmax), else None
         if tc.resume:
             self._resume()
         elif os.path.exists(self.log.path) and os.path.getsize(self.log.path) > 0:
@@ -222,7 +223,8 @@ class Trainer:
     def checkpoint(self) -> None:
         """Write the full learner state atomically to ``run_dir/checkpoint.pt``."""
         self._dirty = False
-        self._maps = None  # the next selection recomputes them, as a resumed run must
+        self._maps = self._greedy = None  # the next selection recomputes them, as a resumed
+        # run must
         save_checkpoint(self.checkpoint_path, {
             "config": {"model": _plain(self.cfg.model), "ablation": _plain(self.cfg.ablation),
                        "agent": _plain(self.cfg.agent), "replay": _plain(self.cfg.replay)},
@@ -285,8 +287,9 @@ class Trainer:
         t_start = time.perf_counter()
         agent, wc, it = self.agent, self.workcell, self.iteration
         t0 = time.perf_counter()
-        sel = agent.select(state.color, state.height, it, self.rng, maps=self._maps)
-        self._maps = None
+        sel = agent.select(state.color, state.height, it, self.rng, maps=self._maps,
+                           greedy=self._greedy)
+        self._maps = self._greedy = None
         t_select = time.perf_counter() - t0
         action = sel.action
         acted = act(wc, action, state, self.change_fn, self.change_cfg, self.cfg,
@@ -302,6 +305,7 @@ class Trainer:
         # replay's ``done`` marks a label without a future term (agent.no_future)
         terminal = agent.no_future(done, changed, outcome.grasp_success)
         nv, next_action, self._maps = agent.bootstrap(nxt.color, nxt.height, terminal)
+        self._greedy = agent.action_at(next_action, self._maps)  # the next greedy action
         label = float(agent.labels([r], [nv], [terminal])[0])
         new = self.replay.add(state.color, state.height, action.primitive, action.rotation,
                               action.row, action.col, r, nxt.color, nxt.height, terminal, label,
@@ -336,7 +340,8 @@ class Trainer:
         if reason is not None:
             wc.reset(self.cfg.trainer.n_objects)
             nxt = wc.observe()
-            self._maps = None  # maps of the scene before the reset (bootstrap_on_reset) are stale
+            # maps of the scene before the reset (bootstrap_on_reset) are stale
+            self._maps = self._greedy = None
             self.no_change_streak = 0
             self.scene += 1
         row["seconds_total"] = time.perf_counter() - t_start
