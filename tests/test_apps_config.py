@@ -173,8 +173,8 @@ def test_landing_primitives_preset_is_the_default_with_the_finger_check(hydra_ct
     assert landing.grasp_depth == base.grasp_depth and landing.grasp_width is None
 
 
-def test_landing_soft_preset_is_landing_with_a_20_newton_close(hydra_ctx):
+def test_landing_soft_preset_is_landing_with_a_10_newton_close(hydra_ctx):
     landing = to_objects(_compose("eval", ["primitives=landing"]), "primitives")["primitives"]
     soft = to_objects(_compose("eval", ["primitives=landing_soft"]), "primitives")["primitives"]
-    assert landing.grasp_force == 40.0 and soft.grasp_force == 20.0
+    assert landing.grasp_force == 40.0 and soft.grasp_force == 10.0
     assert dataclasses.replace(soft, grasp_force=40.0) == landing
