@@ -143,7 +143,8 @@ def _refusal_types() -> tuple[type[BaseException], ...]:
 
 @dataclass(frozen=True)
 class GraspLanding:
-    """The landing check of ``primitives.grasp_landing`` (``clear`` or ``enclosing``) for one
+    """The landing check of ``primitives.grasp_landing`` (``clear``, ``enclosing`` or
+    ``centred``) for one
     gripper and workspace: ``rule(height)`` is ``(rotation, row, col) -> bool`` on that
     heightmap. Plain data, so it pickles (the Ape-X learner takes its actors' rule)."""
 
@@ -378,10 +379,12 @@ class Workcell:
     def landing_rule(self) -> GraspLanding | None:
         """``primitives.grasp_landing`` as a picklable rule on heightmaps (a learner in another
         process rebuilds the same check from it); None with ``any``."""
-        mode = self._primitive_option("grasp_landing", "any")
-        if mode not in ("clear", "enclosing", "centred"):
-            return None
+        from pushgrasp.control.config import GRASP_LANDINGS
         from pushgrasp.control.motion import as_config
+
+        mode = self._primitive_option("grasp_landing", "any")
+        if mode == "any" or mode not in GRASP_LANDINGS:
+            return None
 
         return GraspLanding(mode, as_config(self.primitive_cfg), float(self.gripper.max_width),
                             self.workspace)

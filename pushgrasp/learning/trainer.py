@@ -223,8 +223,8 @@ class Trainer:
     def checkpoint(self) -> None:
         """Write the full learner state atomically to ``run_dir/checkpoint.pt``."""
         self._dirty = False
-        self._maps = self._greedy = None  # the next selection recomputes them, as a resumed
-        # run must
+        # the next selection recomputes the maps and its action, as a resumed run must
+        self._maps = self._greedy = None
         save_checkpoint(self.checkpoint_path, {
             "config": {"model": _plain(self.cfg.model), "ablation": _plain(self.cfg.ablation),
                        "agent": _plain(self.cfg.agent), "replay": _plain(self.cfg.replay)},
