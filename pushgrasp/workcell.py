@@ -144,9 +144,9 @@ def _refusal_types() -> tuple[type[BaseException], ...]:
 @dataclass(frozen=True)
 class GraspLanding:
     """The landing check of ``primitives.grasp_landing`` (``clear``, ``enclosing`` or
-    ``centred``) for one
-    gripper and workspace: ``rule(height)`` is ``(rotation, row, col) -> bool`` on that
-    heightmap. Plain data, so it pickles (the Ape-X learner takes its actors' rule)."""
+    ``centred``) for one gripper and workspace: ``rule(height)`` is ``(rotation, row, col) ->
+    bool`` on that heightmap. Plain data, so it pickles (the Ape-X learner takes its actors'
+    rule)."""
 
     mode: str
     primitive: Any  # control.motion.PrimitiveConfig
