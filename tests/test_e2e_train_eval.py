@@ -140,4 +140,6 @@ def test_train_then_evaluate_challenging_case(tmp_path):
     assert "Other scenarios" in fmd
     # a report names the primitives it was measured with where they are not the defaults
     assert frep["meta"]["primitives_changed"] == {"grasp_force": 20.0}
+    assert frep["meta"]["primitives_unlike_training"] == {"grasp_force": [40.0, 20.0]}
+    assert report["meta"]["primitives_unlike_training"] == {}  # evaluated as trained
     assert "- primitives: `grasp_force=20.0` (the rest the defaults)" in fmd

@@ -110,3 +110,34 @@ def test_export_command_records_the_run(trained, tmp_path, capsys):
     assert "[export]" in capsys.readouterr().out
     assert export.main([str(tmp_path / "nowhere"), str(out)]) == 2
     assert export.main([str(run), str(tmp_path / "bad.txt")]) == 2
+
+
+def test_export_records_the_training_primitives_and_eval_names_what_it_changes(trained, tmp_path):
+    """pushgrasp-export copies the run's primitives into the sidecar; pushgrasp-eval compares
+    them with its own and names each key it evaluates differently."""
+    import shutil
+
+    from omegaconf import OmegaConf
+
+    from pushgrasp.apps.eval import primitives_unlike_training, training_primitives
+
+    run, _ = trained
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    OmegaConf.save(OmegaConf.create({"seed": 0, "primitives": {"grasp_force": 40.0,
+                                                                "grasp_landing": "any"}}),
+                   copy / "config.yaml")
+    out = tmp_path / "p.pt"
+    assert export.main([str(copy), str(out)]) == 0
+    prov = json.loads((tmp_path / "p.json").read_text())["provenance"]
+    assert prov["primitives_during_training"] == {"grasp_force": 40.0, "grasp_landing": "any"}
+    assert training_primitives(str(out)) == prov["primitives_during_training"]
+    assert training_primitives(str(copy)) == prov["primitives_during_training"]  # the run dir
+    assert training_primitives(str(run / "checkpoint.pt")) is None  # nothing recorded
+    cfg = OmegaConf.create({"checkpoint": str(out),
+                            "primitives": {"grasp_force": 10.0, "grasp_landing": "any",
+                                           "grasp_opening": "fit"}})
+    assert primitives_unlike_training(cfg) == {"grasp_force": [40.0, 10.0]}
+    cfg.primitives.grasp_force = 40.0
+    assert primitives_unlike_training(cfg) == {}
+

@@ -95,6 +95,31 @@ def primitives_changed(cfg: DictConfig) -> dict[str, Any]:
     return {k: v for k, v in given.items() if default.get(k, object()) != v}
 
 
+def training_primitives(checkpoint: str) -> dict[str, Any] | None:
+    """The primitives a checkpoint was trained with, where recorded: a policy file's sidecar
+    (``provenance.primitives_during_training``, written by ``pushgrasp-export``) or the training
+    run's ``config.yaml``; None where neither says."""
+    from pushgrasp.learning.policy_file import is_policy_file, sidecar
+
+    if os.path.isfile(checkpoint) and is_policy_file(checkpoint):
+        meta = sidecar(checkpoint)
+        if not os.path.isfile(meta):
+            return None
+        with open(meta) as f:
+            return json.load(f).get("provenance", {}).get("primitives_during_training")
+    run_cfg = find_run_config(checkpoint)
+    primitives = OmegaConf.select(OmegaConf.load(run_cfg), "primitives") if run_cfg else None
+    return OmegaConf.to_container(primitives, resolve=True) if primitives is not None else None
+
+
+def primitives_unlike_training(cfg: DictConfig) -> dict[str, list]:
+    """``{key: [trained with, evaluated with]}`` for the recorded training primitives that this
+    evaluation's ``primitives`` change (a policy is evaluated as trained unless asked)."""
+    trained = training_primitives(str(cfg.checkpoint)) or {}
+    now = OmegaConf.to_container(cfg.primitives, resolve=True)
+    return {k: [v, now[k]] for k, v in trained.items() if k in now and now[k] != v}
+
+
 def safe_name(name: str) -> str:
     return name.replace("/", "_").replace(os.sep, "_")
 
@@ -298,6 +323,7 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
             "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
             "primitives_changed": primitives_changed(cfg),
+            "primitives_unlike_training": primitives_unlike_training(cfg),
             "primitives": OmegaConf.to_container(cfg.primitives, resolve=True),
             "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "episode_log": "episodes.jsonl", "qmaps": [os.path.relpath(p, out_dir) for p in images]}
@@ -414,6 +440,10 @@ def run_eval(cfg: DictConfig, out_dir: str) -> dict[str, str]:
 
     cfg = with_shipped_policy(cfg)
     cfg = merged_model_config(cfg)
+    unlike = primitives_unlike_training(cfg)
+    if unlike:
+        print("[eval] note: evaluated with primitives the policy was not trained with: "
+              + ", ".join(f"{k}={now} (trained {was})" for k, (was, now) in unlike.items()))
     t0 = time.perf_counter()
     policy = greedy_policy(cfg)
     paths = evaluate(cfg, policy, out_dir)

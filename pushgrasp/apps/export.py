@@ -43,6 +43,9 @@ def run_provenance(run_dir: str, window: int = 200) -> dict:
         out["seed"] = int(cfg.get("seed", 0))
         out["model"] = str(OmegaConf.select(cfg, "model.name"))
         out["ablation"] = str(OmegaConf.select(cfg, "ablation.name"))
+        primitives = OmegaConf.select(cfg, "primitives")
+        if primitives is not None:  # pushgrasp-eval notes an evaluation that differs
+            out["primitives_during_training"] = OmegaConf.to_container(primitives, resolve=True)
     log_path = os.path.join(run_dir, "log.jsonl")
     if os.path.isfile(log_path):
         rows = []
