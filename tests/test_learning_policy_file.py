@@ -134,10 +134,7 @@ def test_export_records_the_training_primitives_and_eval_names_what_it_changes(t
     assert training_primitives(str(out)) == prov["primitives_during_training"]
     assert training_primitives(str(copy)) == prov["primitives_during_training"]  # the run dir
     assert training_primitives(str(run / "checkpoint.pt")) is None  # nothing recorded
-    cfg = OmegaConf.create({"checkpoint": str(out),
-                            "primitives": {"grasp_force": 10.0, "grasp_landing": "any",
-                                           "grasp_opening": "fit"}})
-    assert primitives_unlike_training(cfg) == {"grasp_force": [40.0, 10.0]}
-    cfg.primitives.grasp_force = 40.0
-    assert primitives_unlike_training(cfg) == {}
+    given = {"grasp_force": 10.0, "grasp_landing": "any", "grasp_opening": "fit"}
+    assert primitives_unlike_training(str(out), given) == {"grasp_force": [40.0, 10.0]}
+    assert primitives_unlike_training(str(out), dict(given, grasp_force=40.0)) == {}
 

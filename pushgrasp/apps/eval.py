@@ -85,12 +85,12 @@ def find_run_config(checkpoint: str) -> str | None:
     return None
 
 
-def primitives_changed(cfg: DictConfig) -> dict[str, Any]:
-    """The ``primitives`` keys whose value differs from the defaults (the paper's primitives,
-    ``control.config.PrimitiveConfig``): what a report must name to be reproduced."""
+def primitives_changed(given: dict[str, Any]) -> dict[str, Any]:
+    """The keys of ``primitives`` config ``given`` whose value differs from the defaults (the
+    paper's primitives, ``control.config.PrimitiveConfig``): what a report must name to be
+    reproduced."""
     from pushgrasp.control.config import PrimitiveConfig
 
-    given = OmegaConf.to_container(cfg.primitives, resolve=True)
     default = dataclasses.asdict(PrimitiveConfig())
     return {k: v for k, v in given.items() if default.get(k, object()) != v}
 
@@ -112,12 +112,11 @@ def training_primitives(checkpoint: str) -> dict[str, Any] | None:
     return OmegaConf.to_container(primitives, resolve=True) if primitives is not None else None
 
 
-def primitives_unlike_training(cfg: DictConfig) -> dict[str, list]:
-    """``{key: [trained with, evaluated with]}`` for the recorded training primitives that this
-    evaluation's ``primitives`` change (a policy is evaluated as trained unless asked)."""
-    trained = training_primitives(str(cfg.checkpoint)) or {}
-    now = OmegaConf.to_container(cfg.primitives, resolve=True)
-    return {k: [v, now[k]] for k, v in trained.items() if k in now and now[k] != v}
+def primitives_unlike_training(checkpoint: str, given: dict[str, Any]) -> dict[str, list]:
+    """``{key: [trained with, evaluated with]}`` for the recorded training primitives of
+    ``checkpoint`` that the evaluation's ``primitives`` config ``given`` changes."""
+    trained = training_primitives(checkpoint) or {}
+    return {k: [v, given[k]] for k, v in trained.items() if k in given and given[k] != v}
 
 
 def safe_name(name: str) -> str:
@@ -153,7 +152,7 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
     # a workcell that cannot tell pushed-out objects apart (the real robot) reports None
     pushed_out = getattr(workcell, "objects_pushed_out", lambda: None)
     agent = getattr(policy, "agent", None)
-    if agent is not None:  # primitives.grasp_landing=clear|enclosing: the finger check
+    if agent is not None:  # primitives.grasp_landing other than any: the finger check
         agent.landing_check = getattr(workcell, "landing_check", None)
     hm = workcell.observe()
     rows: list[dict] = []
@@ -283,6 +282,11 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
     else:
         scenarios = [s for n in cfg.scenarios for s in expand_scenario(load_scenario(str(n)))]
     runs = int(cfg.runs)
+    primitives = OmegaConf.to_container(cfg.primitives, resolve=True)
+    unlike = primitives_unlike_training(str(cfg.checkpoint), primitives) if cfg.checkpoint else {}
+    if unlike:
+        print("[eval] note: evaluated with primitives the policy was not trained with: "
+              + ", ".join(f"{k}={now} (trained {was})" for k, (was, now) in unlike.items()))
     pool = world = None
     if int(cfg.workers) > 0:
         from pushgrasp.distributed.evaluation import WorkerPool
@@ -322,9 +326,8 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
             "robot": robot_backend(cfg),
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
             "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
-            "primitives_changed": primitives_changed(cfg),
-            "primitives_unlike_training": primitives_unlike_training(cfg),
-            "primitives": OmegaConf.to_container(cfg.primitives, resolve=True),
+            "primitives_changed": primitives_changed(primitives),
+            "primitives_unlike_training": unlike, "primitives": primitives,
             "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "episode_log": "episodes.jsonl", "qmaps": [os.path.relpath(p, out_dir) for p in images]}
     paths = write_report(out_dir, metrics, per_run, meta, int(cfg.max_failures),
@@ -440,10 +443,6 @@ def run_eval(cfg: DictConfig, out_dir: str) -> dict[str, str]:
 
     cfg = with_shipped_policy(cfg)
     cfg = merged_model_config(cfg)
-    unlike = primitives_unlike_training(cfg)
-    if unlike:
-        print("[eval] note: evaluated with primitives the policy was not trained with: "
-              + ", ".join(f"{k}={now} (trained {was})" for k, (was, now) in unlike.items()))
     t0 = time.perf_counter()
     policy = greedy_policy(cfg)
     paths = evaluate(cfg, policy, out_dir)
