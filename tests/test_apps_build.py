@@ -37,6 +37,31 @@ def test_sim_test_case_workcell(cfgs):
     assert other.scene is world.scene and other.testcase is None and other.n_objects == 10
 
 
+def test_training_on_mixed_shapes_drops_blocks_and_toys(cfgs):
+    """``scenario=train scenario.shapes=mixed``: the 10 objects of a reset are blocks and
+    training toys (no novel or held-out shape), the toy containers upright."""
+    import dataclasses
+
+    import numpy as np
+
+    from pushgrasp.hal.sim.objects import SHAPES, TOY_SHAPES, TRAINING_SHAPES
+
+    sc = dataclasses.replace(load_scenario("train"), shapes="mixed")
+    cell = build_workcell(cfgs["sim"], sc, seed=1)
+    drawn = []
+    for _ in range(3):
+        cell.reset()
+        live = cell.scene.live_objects()
+        assert len(live) == 10
+        drawn += [o.spec.shape for o in live]
+        for o in live:
+            if SHAPES[o.spec.shape].upright:
+                assert o.spec.euler[:2] == (0.0, 0.0), o.spec
+    assert set(drawn) <= set(TRAINING_SHAPES) | set(TOY_SHAPES)
+    assert set(drawn) & set(TRAINING_SHAPES) and set(drawn) & set(TOY_SHAPES)
+    assert 0.25 < np.mean([s in TOY_SHAPES for s in drawn]) < 0.75
+
+
 def test_scenario_names():
     f = ScenarioConfig(name="file", kind=ScenarioKind.testcase, testcase="/x/my_case.txt")
     assert scenario_name(f) == "my_case"
@@ -69,6 +94,6 @@ def test_heldout_novel_scenario_drops_held_out_shapes_upright(cfgs):
     blocks = build_workcell(cfgs["sim"], load_scenario("random26"), seed=0)
     assert blocks.shapes is None and not blocks.resting
     with pytest.raises(ValueError, match="scenario.shapes must be one of blocks|novel|heldout"):
-        ScenarioConfig(name="x", shapes="toys")
+        ScenarioConfig(name="x", shapes="tools")
     with pytest.raises(ValueError, match="scenario.orientation must be random|resting"):
         ScenarioConfig(name="x", orientation="upright")

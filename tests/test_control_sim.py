@@ -103,11 +103,11 @@ def test_fingers_landing_on_a_long_object_fail_without_a_fault(world):
     assert np.linalg.norm(_cube_state(world)[:2, 3] - before[:2, 3]) < 0.03
 
 
-@pytest.mark.parametrize("shape_set", ["novel", "heldout"])
+@pytest.mark.parametrize("shape_set", ["novel", "heldout", "toys"])
 def test_novel_objects_are_graspable_but_not_trivially(world, shape_set):
-    """Grasp each novel (and held-out novel) object at the centre of its largest part, jaw at
-    0, 45 and 90 degrees to the object's x axis: every object can be grasped, not every grasp
-    succeeds."""
+    """Grasp each novel (held-out novel, training toy) object at the centre of its largest
+    part, jaw at 0, 45 and 90 degrees to the object's x axis: every object can be grasped, not
+    every grasp succeeds."""
     from pushgrasp.hal.sim.objects import SHAPE_SETS, SHAPES
 
     results = {}

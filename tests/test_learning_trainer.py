@@ -216,6 +216,36 @@ def test_policy_loads_from_a_checkpoint(tmp_path):
     assert a1 == a2
 
 
+def test_init_weights_starts_a_new_run_from_a_policy_file_or_a_checkpoint(tmp_path):
+    """Fine-tuning: a new run with trainer.init_weights begins with exactly the given online
+    weights (target their copy), iteration 0 and an empty replay; another model is refused by
+    name, and so is a path that is not a file."""
+    from pushgrasp.learning.policy_file import export_policy
+
+    first = Trainer(config(tmp_path / "a", iterations=3), cell())
+    first.run()
+    policy = str(tmp_path / "p.pt")
+    export_policy(first.checkpoint_path, policy)
+    for source in (policy, first.checkpoint_path):
+        run = tmp_path / f"ft_{os.path.basename(source)}"
+        t = Trainer(config(run, iterations=2, init_weights=source), cell())
+        assert t.iteration == 0 and len(t.replay) == 0
+        for name, w in first.agent.online.state_dict().items():
+            assert torch.equal(t.agent.online.state_dict()[name], w), name
+            assert torch.equal(t.agent.target.state_dict()[name], w), name
+        t.run()
+        assert t.iteration == 2
+    fresh = Trainer(config(tmp_path / "fresh", iterations=0), cell())  # random weights differ
+    assert any(not torch.equal(fresh.agent.online.state_dict()[n], w)
+               for n, w in first.agent.online.state_dict().items())
+    other = config(tmp_path / "other", init_weights=policy)
+    other.model.head_channels = 16
+    with pytest.raises(CheckpointError, match="init_weights.*head_channels"):
+        Trainer(other, cell())
+    with pytest.raises(ValueError, match="init_weights.*not a file"):
+        Trainer(config(tmp_path / "missing", init_weights=str(tmp_path / "nope.pt")), cell())
+
+
 def test_csv_log_resumes_and_drops_a_cut_short_line(tmp_path):
     from pushgrasp.learning.trainer import RunLog
 

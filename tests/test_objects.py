@@ -62,7 +62,7 @@ def test_heldout_shapes_are_in_no_test_case_and_not_trained_on():
 
     held = set(O.HELDOUT_SHAPES)
     assert held == {"mug", "bowl", "tape_roll", "can", "marker", "spoon", "pliers", "soap_box"}
-    assert not held & (set(O.TRAINING_SHAPES) | set(O.NOVEL_SHAPES))
+    assert not held & (set(O.TRAINING_SHAPES) | set(O.TOY_SHAPES) | set(O.NOVEL_SHAPES))
     in_cases = set()
     for f in resources.files("pushgrasp.conf").joinpath("testcases").iterdir():
         if f.name.endswith(".txt"):
@@ -70,7 +70,8 @@ def test_heldout_shapes_are_in_no_test_case_and_not_trained_on():
                          if ln.strip() and not ln.startswith("#")}
     assert in_cases and not held & in_cases
     assert O.SHAPE_SETS == {"blocks": O.TRAINING_SHAPES, "novel": O.NOVEL_SHAPES,
-                            "heldout": O.HELDOUT_SHAPES}
+                            "heldout": O.HELDOUT_SHAPES, "toys": O.TOY_SHAPES,
+                            "mixed": O.TRAINING_SHAPES + O.TOY_SHAPES}
     for name in held:
         info = O.SHAPES[name]
         assert 0.02 <= info.mass <= 0.3, name
@@ -94,6 +95,28 @@ def test_random_specs_resting_are_upright_at_random_yaws():
     assert any(abs(s.euler[0]) > 0.1 for s in tilted)  # the default: uniform orientations
     with pytest.raises(ValueError, match="at least one shape"):
         O.random_training_specs(2, np.random.default_rng(0), ws, shapes=())
+
+
+def test_training_toys_are_unlike_every_test_shape_and_containers_drop_upright():
+    """The toys (training shapes other than blocks) share no shape with Table 4 or the held-out
+    set, their open containers are square (the test sets' are round), and in random drops the
+    containers stand upright at random yaws while the other toys tumble like the blocks."""
+    toys = set(O.TOY_SHAPES)
+    assert len(toys) == 8 and not toys & (set(O.NOVEL_SHAPES) | set(O.HELDOUT_SHAPES)
+                                           | set(O.TRAINING_SHAPES))
+    upright = {n for n in toys if O.SHAPES[n].upright}
+    assert upright == {"square_cup", "crate", "tray", "channel"}
+    assert not any(O.SHAPES[n].upright for n in O.SHAPES if n not in toys)
+    for name in upright - {"channel"}:  # four walls and a base, all boxes: square, not round
+        parts = O.SHAPES[name].parts
+        assert len(parts) == 5 and all(p.kind == "box" for p in parts), name
+    specs = O.random_training_specs(60, np.random.default_rng(3), Workspace(),
+                                    shapes=O.SHAPE_SETS["mixed"], margin=0.02)
+    drawn = {s.shape for s in specs}
+    assert drawn & set(O.TRAINING_SHAPES) and drawn & toys
+    for s in specs:
+        flat = s.euler[0] == 0.0 and s.euler[1] == 0.0
+        assert flat == (s.shape in upright), s
 
 
 @pytest.mark.parametrize("name", sorted(BLOCK_SIZES_CM))

@@ -50,7 +50,7 @@ CONFIG_PATH = "pkg://pushgrasp.conf"
 ROBOT_SCHEMAS: dict[str, type] = {"sim": SimConfig, "real": RealConfig}
 
 
-SCENARIO_SHAPE_SETS = ("blocks", "novel", "heldout")  # hal.sim.objects.SHAPE_SETS
+SCENARIO_SHAPE_SETS = ("blocks", "novel", "heldout", "toys", "mixed")  # hal.sim.objects.SHAPE_SETS
 
 
 class ScenarioKind(Enum):
@@ -71,7 +71,9 @@ class ScenarioConfig:
     # testcase_dir: a folder of test-case files (scenario=vpg: VPG's simulation/test-cases)
     testcase_dir: str | None = None
     # random: the library shape set dropped, blocks (training, VPG's) | novel (Table 4's
-    # shapes) | heldout (novel shapes in no test case, for choosing settings); and their
+    # shapes) | heldout (novel shapes in no test case, for choosing settings) | toys (training
+    # shapes other than blocks: square containers, profiles, a rod, a disc) | mixed (blocks and
+    # toys, half each); and their
     # orientations, random (uniform, as VPG drops blocks) | resting (upright, random yaw)
     shapes: str = "blocks"
     orientation: str = "random"

@@ -65,6 +65,7 @@ trainer:
   log_format: jsonl
   checkpoint_every: 50
   resume: ${resume}
+  init_weights: null   # a policy file or checkpoint.pt to start from (fine-tuning); null: random
   n_objects: null
   no_change_reset: 10
   actors: 0          # 0: one process; N: N Ray actors feed one learner (pip install 'pushgrasp[distributed]')

@@ -29,6 +29,7 @@ Choices where the paper is silent or ambiguous (each is a config key):
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 TRUNKS = ("densenet121", "light")
@@ -225,6 +226,9 @@ class TrainerConfig:
     log_format: str = "jsonl"  # jsonl | csv
     checkpoint_every: int = 50  # K: iterations between checkpoints (and one on Ctrl-C / the end)
     resume: bool = False  # continue from run_dir/checkpoint.pt
+    # a new run starts from these weights (a policy file or a checkpoint.pt) instead of random
+    # ones: fine-tuning; replay, optimiser and schedules start afresh. None: random (the paper)
+    init_weights: str | None = None
     n_objects: int | None = None  # objects per scene reset (None: the workcell's default, 10)
     no_change_reset: int = 10  # reset after this many consecutive actions without change
     actors: int = 0  # 0: this process acts and learns; N > 0: N Ray actors (pushgrasp.distributed)
@@ -241,6 +245,10 @@ class TrainerConfig:
             raise ValueError(f"trainer.no_change_reset must be >= 1, got {self.no_change_reset}")
         if self.actors < 0:
             raise ValueError(f"trainer.actors must be >= 0 (0: one process), got {self.actors}")
+        if self.init_weights is not None and not os.path.isfile(self.init_weights):
+            raise ValueError(f"trainer.init_weights={self.init_weights!r} is not a file; give a "
+                             "policy file (pushgrasp-export) or a run's checkpoint.pt, or null "
+                             "to start from random weights")
 
 
 @dataclass

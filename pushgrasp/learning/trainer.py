@@ -59,9 +59,14 @@ from pushgrasp.atomic import atomic_file
 from pushgrasp.learning.agent import Agent, reward
 from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from pushgrasp.learning.config import LearningConfig
+from pushgrasp.learning.policy_file import is_policy_file, load_policy
 from pushgrasp.learning.replay import ReplayBuffer
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
+
+# the model keys that shape the networks: a checkpoint or initial weights must agree on them
+_MODEL_SHAPE_KEYS = ("trunk", "trunk_scale", "trunk_stride", "light_channels", "light_dilations",
+                     "head_channels", "num_rotations", "batchnorm")
 
 LOG_FIELDS = (
     "iteration", "scene", "primitive", "row", "col", "rotation", "q_value", "explored",
@@ -214,10 +219,12 @@ class Trainer:
         self._maps: Any = None  # online Q maps of _state (future_value=double), else None
         self._greedy: Any = None  # the greedy action on _maps (bootstrap's argmax), else None
         if tc.resume:
-            self._resume()
+            self._resume()  # a resumed run's weights come from its own checkpoint
         elif os.path.exists(self.log.path) and os.path.getsize(self.log.path) > 0:
             raise FileExistsError(f"{self.log.path} exists; set trainer.resume=true to continue "
                                   "that run, or choose a new trainer.run_dir")
+        elif tc.init_weights:
+            self._init_weights(tc.init_weights)
 
     # -- checkpoints ------------------------------------------------------------------------
     def checkpoint(self) -> None:
@@ -236,17 +243,35 @@ class Trainer:
                         "torch_rng": torch.get_rng_state()},
         })
 
-    def _resume(self) -> None:
-        payload = load_checkpoint(self.checkpoint_path)
+    def _model_differs(self, payload: dict) -> list[tuple[str, Any]]:
+        """The network-shaping model keys whose saved value differs from this run's."""
         saved = payload.get("config", {}).get("model", {})
         mine = _plain(self.cfg.model)
-        differ = [k for k in ("trunk", "trunk_scale", "trunk_stride", "light_channels",
-                              "light_dilations", "head_channels", "num_rotations", "batchnorm")
-                  if k in saved and saved[k] != mine[k]]
+        return [(k, saved[k]) for k in _MODEL_SHAPE_KEYS if k in saved and saved[k] != mine[k]]
+
+    def _init_weights(self, path: str) -> None:
+        """Start this new run from the online weights of ``path`` (a policy file or a training
+        checkpoint), the target network their copy; optimiser, replay and schedules start anew."""
+        payload = load_policy(path) if is_policy_file(path) else load_checkpoint(path)
+        differ = self._model_differs(payload)
+        if differ:
+            raise CheckpointError(f"trainer.init_weights={path!r} was trained with other model "
+                                  f"settings {differ}; train with the same model preset")
+        online = payload["online"] if "online" in payload else payload.get("agent", {}).get(
+            "online")
+        try:
+            self.agent.online.load_state_dict(online)
+        except (TypeError, RuntimeError) as exc:
+            raise CheckpointError(f"trainer.init_weights={path!r} does not fit model "
+                                  f"{self.cfg.model.name!r}: {str(exc).splitlines()[0]}") from None
+        self.agent.sync_target()
+
+    def _resume(self) -> None:
+        payload = load_checkpoint(self.checkpoint_path)
+        differ = self._model_differs(payload)
         if differ:
             raise CheckpointError(f"checkpoint {self.checkpoint_path!r} was trained with other "
-                                  f"model settings {[(k, saved[k]) for k in differ]}; resume "
-                                  "with the same model config")
+                                  f"model settings {differ}; resume with the same model config")
         try:
             self.agent.load_state_dict(payload["agent"])
             self.replay.load_state_dict(payload["replay"])

@@ -188,6 +188,19 @@ def _cup_parts(radius: float, height: float, wall: float = 0.006, base: float = 
     return parts
 
 
+def _box_container_parts(length: float, width: float, height: float, wall: float = 0.005,
+                         base: float = 0.005) -> list[Part]:
+    """An open rectangular container standing on its base: a base plate and four walls."""
+    hx, hy, h = 0.5 * length, 0.5 * width, 0.5 * height
+    wall_h = 0.5 * (height - base)
+    zc = -h + base + wall_h
+    return [Part("box", (hx, hy, 0.5 * base), (0.0, 0.0, -h + 0.5 * base)),
+            Part("box", (0.5 * wall, hy, wall_h), (hx - 0.5 * wall, 0.0, zc)),
+            Part("box", (0.5 * wall, hy, wall_h), (-hx + 0.5 * wall, 0.0, zc)),
+            Part("box", (hx - wall, 0.5 * wall, wall_h), (0.0, hy - 0.5 * wall, zc)),
+            Part("box", (hx - wall, 0.5 * wall, wall_h), (0.0, -hy + 0.5 * wall, zc))]
+
+
 def _banana_parts() -> list[Part]:
     """A curved banana: 5 capsules along a 10 cm-radius arc in the table plane, thickest mid."""
     R, span, n = 0.10, math.radians(100.0), 5
@@ -249,7 +262,9 @@ class ShapeInfo:
     """Metadata of one library shape (SI units)."""
 
     name: str
-    category: str  # "block" (training) | "novel" (Table 4) | "heldout" (novel, for choosing)
+    # "block" (training, VPG's) | "toy" (training, not blocks) | "novel" (Table 4) | "heldout"
+    # (novel, for choosing settings)
+    category: str
     half_extents: tuple[float, float, float]  # of the bounding box at identity orientation
     mass: float  # kg
     friction: float  # sliding friction coefficient
@@ -258,6 +273,7 @@ class ShapeInfo:
     rolling_friction: float = 0.0  # m, used with condim 6
     vpg_mesh: str | None = None  # VPG's block mesh name, e.g. "4.obj"
     description: str = ""
+    upright: bool = False  # dropped at its resting pose (a random yaw) even among random drops
 
     @property
     def size(self) -> tuple[float, float, float]:
@@ -274,14 +290,14 @@ class ShapeInfo:
         return float(sum(p.volume for p in self.parts))
 
 
-def _shape(name, category, parts, mass, friction, *, condim=4, rolling=0.0, vpg=None, desc=""
-           ) -> ShapeInfo:
+def _shape(name, category, parts, mass, friction, *, condim=4, rolling=0.0, vpg=None, desc="",
+           upright=False) -> ShapeInfo:
     parts = tuple(parts)
     lo, hi = _parts_bounds(parts)
     if not np.allclose(lo, -hi, atol=1e-9):
         raise AssertionError(f"shape {name} is not centred: {lo} {hi}")
     return ShapeInfo(name, category, tuple(float(h) for h in hi), mass, friction, parts, condim,
-                     rolling, vpg, desc)
+                     rolling, vpg, desc, upright)
 
 
 def _half_cylinder_polygon(r: float, n: int = 10) -> list[tuple[float, float]]:
@@ -341,9 +357,35 @@ def _build_library() -> dict[str, ShapeInfo]:
     block("convex_slab", [Part("box", (0.025, 0.025, 0.0125))], "2.obj",
           "5 x 5 x 2.5 cm square plate, lying flat")
 
-    def centred(category, name, parts, mass, friction, desc, condim=4, rolling=0.0):
+    def centred(category, name, parts, mass, friction, desc, condim=4, rolling=0.0,
+                upright=False):
         lib.append(_shape(name, category, _centre(list(parts)), mass, friction, condim=condim,
-                          rolling=rolling, desc=desc))
+                          rolling=rolling, desc=desc, upright=upright))
+
+    def toy(*args, **kwargs):
+        centred("toy", *args, **kwargs)
+
+    # Training toys: objects other than blocks to train on (scenario.shapes=mixed), each unlike
+    # every novel and held-out shape: the open containers are square, not round, and stand
+    # upright as they are set down (upright=True); the rest drop at random like the blocks.
+    toy("square_cup", _box_container_parts(0.065, 0.065, 0.07), 0.05, 0.5,
+        "open square cup 6.5 x 6.5 x 7 cm, 5 mm walls, upright", upright=True)
+    toy("crate", _box_container_parts(0.09, 0.09, 0.06), 0.09, 0.5,
+        "open square crate 9 x 9 x 6 cm, 5 mm walls, upright", upright=True)
+    toy("tray", _box_container_parts(0.10, 0.07, 0.035), 0.06, 0.5,
+        "open tray 10 x 7 x 3.5 cm, 5 mm walls, upright", upright=True)
+    toy("channel", [Part("box", (0.055, 0.025, 0.003), (0.0, 0.0, -0.0145)),
+                    Part("box", (0.055, 0.003, 0.0175), (0.0, 0.022, 0.0)),
+                    Part("box", (0.055, 0.003, 0.0175), (0.0, -0.022, 0.0))],
+        0.07, 0.5, "U-channel 11 x 5 x 3.5 cm, 6 mm walls, open side up", upright=True)
+    toy("angle_bracket", [Part("box", (0.05, 0.02, 0.003), (0.0, 0.0, -0.017)),
+                          Part("box", (0.05, 0.003, 0.02), (0.0, -0.017, 0.0))],
+        0.08, 0.4, "L-profile 10 cm long, legs 4 x 4 cm, 6 mm thick")
+    toy("square_rod", [Part("box", (0.075, 0.01, 0.01))], 0.04, 0.5, "square rod 15 x 2 x 2 cm")
+    toy("tee", [Part("box", (0.05, 0.012, 0.0075), (0.0, 0.028, 0.0)),
+                Part("box", (0.012, 0.028, 0.0075), (0.0, -0.012, 0.0))],
+        0.05, 0.5, "flat T 10 x 8 cm, 1.5 cm thick")
+    toy("disc", [Part("cylinder", (0.035, 0.0075))], 0.05, 0.5, "flat disc d 7 x 1.5 cm")
 
     def novel(*args, **kwargs):
         centred("novel", *args, **kwargs)
@@ -427,8 +469,11 @@ SHAPES: dict[str, ShapeInfo] = _build_library()
 TRAINING_SHAPES: tuple[str, ...] = tuple(n for n, s in SHAPES.items() if s.category == "block")
 NOVEL_SHAPES: tuple[str, ...] = tuple(n for n, s in SHAPES.items() if s.category == "novel")
 HELDOUT_SHAPES: tuple[str, ...] = tuple(n for n, s in SHAPES.items() if s.category == "heldout")
+TOY_SHAPES: tuple[str, ...] = tuple(n for n, s in SHAPES.items() if s.category == "toy")
+# mixed: blocks and toys, each drawn as often as the other (8 of each)
 SHAPE_SETS: dict[str, tuple[str, ...]] = {"blocks": TRAINING_SHAPES, "novel": NOVEL_SHAPES,
-                                          "heldout": HELDOUT_SHAPES}
+                                          "heldout": HELDOUT_SHAPES, "toys": TOY_SHAPES,
+                                          "mixed": TRAINING_SHAPES + TOY_SHAPES}
 
 # Tableau-10, the palette VPG colours its blocks with (RGB 0-1).
 PALETTE: tuple[tuple[float, float, float], ...] = tuple(
@@ -519,7 +564,8 @@ def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace
     """``n`` random objects above the workspace, ready to be dropped together.
 
     Shapes are drawn uniformly from ``shapes``, colours from the palette, orientations uniformly
-    (``resting``: each shape's resting pose, the identity, turned by a uniform yaw).
+    (``resting``, or a shape marked ``upright``: its resting pose, the identity, turned by a
+    uniform yaw).
     As in VPG, x, y are uniform in the workspace shrunk by ``margin`` on every side. Objects are
     stacked in layers ``layer_height`` apart starting ``drop_height`` above the table; inside a
     layer the bounding spheres do not overlap, so nothing starts in penetration.
@@ -550,7 +596,8 @@ def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace
             z_layer += layer_height
             layer = []
         layer.append((x, y, r))
-        euler = (0.0, 0.0, float(rng.uniform(-math.pi, math.pi))) if resting else random_euler(rng)
+        upright = resting or SHAPES[shape].upright
+        euler = (0.0, 0.0, float(rng.uniform(-math.pi, math.pi))) if upright else random_euler(rng)
         specs.append(ObjectSpec(shape, random_color(rng), (x, y, z_layer), euler))
     return specs
 
