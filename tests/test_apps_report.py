@@ -51,8 +51,28 @@ def test_markdown_has_the_paper_tables_and_definitions():
     assert cells[2] == f"{(100 + 100 / 12) / 2:.1f} %"
     assert cells[3] == "100.0 %"
     assert cells[6] == "80.0 % / 50.5 % / 77.1 %"  # the paper's Table 2
+    assert cells[7] == "9.5-90.5 %"  # Wilson's 95 % interval of 1 completion in 2 runs
     row = next(ln for ln in md.splitlines() if ln.startswith("| novel/02 "))
     assert "n/a" in row  # no run completed: VPG's ratio is undefined
+
+
+def test_completion_interval_is_wilsons_score_interval():
+    """Against values worked by hand from Wilson's formula (z = 1.96): 26 of 30 runs,
+    30 of 30, 0 of 30 and 1 of 2; the interval holds the measured share and narrows with n."""
+    from pushgrasp.learning.metrics import wilson_interval
+
+    assert wilson_interval(26, 30) == pytest.approx((70.32, 94.69), abs=0.01)
+    assert wilson_interval(30, 30) == pytest.approx((88.65, 100.0), abs=0.01)
+    assert wilson_interval(0, 30) == pytest.approx((0.0, 11.35), abs=0.01)
+    assert wilson_interval(1, 2) == pytest.approx((9.45, 90.55), abs=0.01)
+    lo30, hi30 = wilson_interval(24, 30)
+    lo120, hi120 = wilson_interval(96, 120)
+    assert lo30 < lo120 < 80.0 < hi120 < hi30
+    for bad in ((3, 2), (-1, 5), (0, 0)):
+        with pytest.raises(ValueError, match="successes"):
+            wilson_interval(*bad)
+    m = scenario_metrics([summarize_run([Step("grasp", True, True, True, 0)], 1)] * 30)
+    assert (m.completion, m.completion_low) == (100.0, pytest.approx(88.65, abs=0.01))
 
 
 def test_write_report_json_round_trip(tmp_path):

@@ -72,7 +72,10 @@ protocol) the policy takes one SGD step on each action it executes and starts ev
 trained weights; without it the policy is frozen.
 
 - **Completion** (average percent clearance): the percentage of the n runs that removed every
-  object by grasping, without failing more than {max_failures} times in a row.
+  object by grasping, without failing more than {max_failures} times in a row. Beside it, Wilson's
+  95 % interval for the policy's true rate, the runs counted as independent trials: with 30
+  runs a measured 86.7 % is consistent with 70.3-94.7 %, so two configurations 10 points apart
+  on one 30-run cell are not told apart.
 - **Grasp success** (eq. 46): N_successful_grasp / N_grasp_attempts * 100 %, computed per run and
   averaged over the runs that attempted a grasp (pooled over all runs in report.json).
 - **Grasp to push ratio** (eq. 47, as VPG's `evaluate.py` computes it): grasp attempts / all
@@ -101,6 +104,12 @@ def _pct(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.1f} %"
 
 
+def _interval(m: ScenarioMetrics) -> str:
+    if m.completion_low is None or m.completion_high is None:
+        return "-"
+    return f"{m.completion_low:.1f}-{m.completion_high:.1f} %"
+
+
 def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, Any],
                     max_failures: int = 10, max_actions: int | None = None) -> str:
     """The text of ``report.md``."""
@@ -127,15 +136,16 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
             continue
         lines += [f"## {title}", "",
                   "| Test-cases | Completion | Grasp success | Grasp to push ratio "
-                  "| Action efficiency | Runs | Paper (completion / grasp / ratio) |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| Action efficiency | Runs | Paper (completion / grasp / ratio) "
+                  "| Completion, 95 % interval |",
+                  "|---|---|---|---|---|---|---|---|"]
         for n in names:
             m = metrics[n]
             paper = PAPER.get(n)
             ref = " / ".join(f"{v:.1f} %" for v in paper) if paper else "-"
             lines.append(f"| {n} | {_pct(m.completion)} | {_pct(m.grasp_success)} | "
                          f"{_pct(m.grasp_to_push_ratio)} | {_pct(m.action_efficiency)} | "
-                         f"{m.runs} | {ref} |")
+                         f"{m.runs} | {ref} | {_interval(m)} |")
         lines.append("")
     lines += vpg_table(metrics)
     lines.append(DEFINITIONS.format(max_failures=max_failures,

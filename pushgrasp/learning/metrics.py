@@ -43,6 +43,7 @@ follows VPG's evaluation; the pooled figures are in the JSON report too.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 
@@ -221,6 +222,9 @@ class ScenarioMetrics:
     push_attempts: int
     push_successes: int
     actions: int
+    # Wilson's 95 % score interval of the completion (%), over the runs as Bernoulli trials
+    completion_low: float | None = None
+    completion_high: float | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -245,6 +249,19 @@ def grasp_per_push_success(grasp_successes: int, push_successes: int) -> float |
     return 100.0 * grasp_successes / push_successes
 
 
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson's score interval (in %) for a share of ``successes`` in ``n`` trials, 95 % by
+    default: how far a completion measured over n runs can be from the policy's true rate
+    (30 runs at 86.7 %: 70.3-94.7 %). Unlike the normal approximation it stays inside 0-100 %
+    and is not empty at 0 or n successes."""
+    if n < 1 or not 0 <= successes <= n:
+        raise ValueError(f"a share needs 0 <= successes <= n and n >= 1, got {successes} of {n}")
+    p, z2 = successes / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return 100.0 * max(0.0, centre - half), 100.0 * min(1.0, centre + half)
+
+
 def scenario_metrics(runs: Sequence[RunResult]) -> ScenarioMetrics:
     """Completion, grasp success (eq. 46), action efficiency and grasp-to-push ratio (eq. 47)."""
     if not runs:
@@ -253,9 +270,11 @@ def scenario_metrics(runs: Sequence[RunResult]) -> ScenarioMetrics:
     g_ok = sum(r.grasp_successes for r in runs)
     p_ok = sum(r.push_successes for r in runs)
     actions = sum(r.actions for r in runs)
+    completed = sum(r.completed for r in runs)
+    low, high = wilson_interval(completed, len(runs))
     return ScenarioMetrics(
         runs=len(runs),
-        completion=100.0 * sum(r.completed for r in runs) / len(runs),
+        completion=100.0 * completed / len(runs),
         grasp_success=_mean(r.grasp_success for r in runs),
         action_efficiency=_mean(r.action_efficiency for r in runs),
         grasp_to_push_ratio=grasp_to_push_ratio(runs),
@@ -267,6 +286,8 @@ def scenario_metrics(runs: Sequence[RunResult]) -> ScenarioMetrics:
         push_attempts=sum(r.push_attempts for r in runs),
         push_successes=p_ok,
         actions=actions,
+        completion_low=low,
+        completion_high=high,
     )
 
 
