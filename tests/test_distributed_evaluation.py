@@ -2,7 +2,8 @@
 
 An independent oracle: the single-process evaluation of the same checkpoint and seeds. Every
 episode row (but its wall time), every per-run count and every metric of ``report.json`` must be
-equal, and the Q-map PNGs of run 0 identical.
+equal, and the Q-map PNGs of run 0 identical, with the single process at the workers' one torch
+thread (fp32 kernels may round otherwise with other thread counts).
 """
 
 import json
@@ -10,6 +11,7 @@ import json
 import cv2
 import numpy as np
 import pytest
+import torch
 from hydra import compose, initialize_config_module
 
 from pushgrasp.apps.config import CONFIG_MODULE, register
@@ -28,12 +30,19 @@ def test_workers_give_the_same_episodes_and_report(tmp_path, ray_local):
         run_train(compose("train", overrides=[*TINY, "iterations=2", f"run_dir={train_dir}",
                                               "plot_every=0", "replay.capacity=4"]))
         outs = {}
+        threads = torch.get_num_threads()
         for workers in (0, 2):
             out = tmp_path / f"eval{workers}"
             cfg = compose("eval", overrides=[
                 *TINY, f"checkpoint={train_dir}", "scenarios=[challenging/00,train]", "runs=2",
                 "max_actions=2", "qmap_pngs=1", f"output_dir={out}", f"workers={workers}"])
-            outs[workers] = run_eval(cfg, str(out))
+            # each worker runs one torch thread; so does the single process here, since on some
+            # CPUs (AVX2) fp32 convolutions round differently with another thread count
+            torch.set_num_threads(1)
+            try:
+                outs[workers] = run_eval(cfg, str(out))
+            finally:
+                torch.set_num_threads(threads)
 
     def episodes(paths):
         rows = [json.loads(line) for line in open(paths["episodes"])]

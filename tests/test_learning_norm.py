@@ -113,7 +113,7 @@ def _reference(monkeypatch) -> None:
 @pytest.mark.parametrize("channels_last", [False, True])
 def test_densenet_agent_chooses_the_same_action_with_fast_and_reference_norm(
         agent, channels_last, monkeypatch):
-    """fp32: maps within 1e-5 of the Q range and the same action. bf16: the fast path is no
+    """fp32: maps within 1e-4 of the Q range and the same action. bf16: the fast path is no
     further from the fp32 reference than the reference computed in bf16 is (both only round
     differently), and chooses the reference's bf16 action."""
     agent = _layout(agent, channels_last)
@@ -128,7 +128,11 @@ def test_densenet_agent_chooses_the_same_action_with_fast_and_reference_norm(
     assert key(fast16) == key(ref16)
     for p in ("push", "grasp"):
         spread = float(np.ptp(ref32.maps[p]))
-        np.testing.assert_allclose(fast32.maps[p], ref32.maps[p], rtol=0, atol=1e-5 * spread)
+        # each norm layer agrees within 1e-5 (the tests above); through DenseNet's 120 of them
+        # fp32 rounding alone reaches 1.4e-5 of the range with AVX2 kernels (AMD EPYC, family
+        # 23) and less with AVX-512 ones, so the whole agent gets 1e-4: a wrong statistic moves
+        # the maps by percents of it
+        np.testing.assert_allclose(fast32.maps[p], ref32.maps[p], rtol=0, atol=1e-4 * spread)
         err_fast = np.abs(fast16.maps[p] - ref32.maps[p]).max()
         err_ref = np.abs(ref16.maps[p] - ref32.maps[p]).max()
         assert err_fast <= 1.5 * err_ref + 1e-3 * spread, (p, err_fast, err_ref, spread)
