@@ -244,6 +244,13 @@ def test_init_weights_starts_a_new_run_from_a_policy_file_or_a_checkpoint(tmp_pa
         Trainer(other, cell())
     with pytest.raises(ValueError, match="init_weights.*not a file"):
         Trainer(config(tmp_path / "missing", init_weights=str(tmp_path / "nope.pt")), cell())
+    # resuming a fine-tuned run needs its own checkpoint only, not the file it started from
+    os.remove(policy)
+    again = Trainer(config(tmp_path / "ft_p.pt", iterations=3, init_weights=policy, resume=True),
+                    cell())
+    assert again.iteration == 2
+    again.run()
+    assert again.iteration == 3
 
 
 def test_csv_log_resumes_and_drops_a_cut_short_line(tmp_path):

@@ -245,7 +245,9 @@ class TrainerConfig:
             raise ValueError(f"trainer.no_change_reset must be >= 1, got {self.no_change_reset}")
         if self.actors < 0:
             raise ValueError(f"trainer.actors must be >= 0 (0: one process), got {self.actors}")
-        if self.init_weights is not None and not os.path.isfile(self.init_weights):
+        # a resumed run takes its weights from its own checkpoint: the file may have moved since
+        if self.init_weights is not None and not self.resume and not os.path.isfile(
+                self.init_weights):
             raise ValueError(f"trainer.init_weights={self.init_weights!r} is not a file; give a "
                              "policy file (pushgrasp-export) or a run's checkpoint.pt, or null "
                              "to start from random weights")
