@@ -1,12 +1,22 @@
 """pushgrasp-plot reads training logs (JSONL / CSV / run dirs / multirun dirs) and plots them."""
 
 import csv
+import gzip
 import json
 
 import cv2
 import pytest
 
-from pushgrasp.apps.plot import LogError, curves, find_logs, main, read_log
+from pushgrasp.apps.plot import (
+    LogError,
+    curves,
+    find_logs,
+    main,
+    read_log,
+    run_label,
+    summarize,
+    summary_tables,
+)
 
 
 def _rows(n, p_grasp_ok):
@@ -86,3 +96,68 @@ def test_the_png_goes_to_the_run_directory_never_the_current_one(tmp_path, monke
     log = tmp_path / "loose" / "log.jsonl"
     _write_jsonl(log, _rows(30, 0.5))
     assert main([str(log)]) == 0 and (log.parent / "learning_curves.png").is_file()
+
+
+def _log(outcomes):
+    """Rows from a string: g = grasp held, x = grasp missed, p = push (changed the scene)."""
+    return [{"iteration": i, "primitive": "push" if c == "p" else "grasp",
+             "grasp_success": c == "g", "change_detected": c != "x"}
+            for i, c in enumerate(outcomes)]
+
+
+def test_summary_hand_computed():
+    # iterations 0-9: g g x p g x x g p g  (grasps: 1 1 0 . 1 0 0 1 . 1)
+    s = summarize(_log("ggxpgxxgpg"), window=4, marks=[3, 5, 10, 20], late=4)
+    assert (s.iterations, s.grasps) == (10, 8)
+    # @3: grasps of iterations 0-2 (g g x), @5: last 4 of g g x g, @10: last 4 of x x g g
+    assert s.at == {3: 2 / 3, 5: 3 / 4, 10: 2 / 4, 20: None}
+    assert s.final == 0.5
+    # whole windows: ggxg 0.75 (it. 4), gxgx 0.5, xgxx 0.25, gxxg 0.5, xxgg 0.5
+    assert (s.peak, s.peak_iteration) == (0.75, 4)
+    assert s.late == 2 / 3  # iterations 6-9: x g . g
+    with pytest.raises(LogError, match="no grasp"):
+        summarize(_log("ppp"))
+
+
+def test_summary_tables_group_seeds_that_share_a_label():
+    runs = {"full": _log("gggg"), "full'": _log("ggxx"), "grasp_only": _log("gxgx")}
+    text = summary_tables(runs, window=2, marks=[4], late=2)
+    lines = text.splitlines()
+    assert lines[2].startswith("| full | 1.000 | 1.000 | 1.000 (1) | 1.000 |")
+    assert lines[3].startswith("| full' | 0.000 |")
+    assert "| full | 2 | 0.500 (0.000-1.000) | 0.500 (0.000-1.000) |" in text
+    assert "| grasp_only | 1 | 0.500 | 0.500 |" in text  # last 2 grasps: g x
+    # one run per label: no seed table
+    assert "seeds" not in summary_tables({"a": _log("gg")}, window=2)
+
+
+def test_table_from_gzipped_logs_named_by_file(tmp_path, capsys):
+    rows = _log("gxp" * 40)
+    for name in ("s0_full.jsonl.gz", "s1_full.jsonl.gz"):
+        with gzip.open(tmp_path / name, "wt") as f:
+            f.writelines(json.dumps(r) + "\n" for r in rows)
+    assert run_label(str(tmp_path / "s0_full.jsonl.gz")) == "s0_full"
+    out = tmp_path / "c.png"
+    assert main([str(tmp_path / "s0_full.jsonl.gz"), str(tmp_path / "s1_full.jsonl.gz"),
+                 "--labels", "full", "full", "--table", "--window", "10", "--marks", "60",
+                 "--late", "40", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| full | 0.500 | 0.500 |" in text and "| full | 2 | 0.500 (0.500-0.500) |" in text
+    assert out.is_file()
+
+
+def test_table_refuses_bad_input_by_name(tmp_path, capsys):
+    _write_jsonl(tmp_path / "pushes" / "log.jsonl", _log("pppp"))
+    assert main([str(tmp_path / "pushes"), "--table"]) == 2
+    assert "no grasp attempt" in capsys.readouterr().err
+    _write_jsonl(tmp_path / "ok" / "log.jsonl", _log("gg"))
+    assert main([str(tmp_path / "ok"), "--table", "--late", "0"]) == 2
+    assert "--late" in capsys.readouterr().err
+    assert main([str(tmp_path / "ok"), "--table", "--marks", "0"]) == 2
+    assert "--marks" in capsys.readouterr().err
+    txt = tmp_path / "log.txt"
+    txt.write_text("{}\n")
+    assert main([str(txt)]) == 2 and "ends in one of" in capsys.readouterr().err
+    broken = tmp_path / "cut.jsonl.gz"
+    broken.write_bytes(b"not gzip at all")
+    assert main([str(broken)]) == 2 and "cut.jsonl.gz" in capsys.readouterr().err
