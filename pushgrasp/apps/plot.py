@@ -20,9 +20,9 @@ directly), never the current directory; its path is printed. Gzipped logs (``.js
 
 ``--table`` also prints, as Markdown, each run's rate over the last ``window`` grasps at every
 ``--marks`` iteration, its peak, and its success over *every* grasp of its last ``--late``
-iterations (about 800 grasps for 1000 iterations, so a steadier figure than one window's end);
-runs that share a label are taken as seeds of one method (one arm of Fig. 14) and get a second
-table with the mean and range of those figures over their seeds.
+iterations (850-1000 grasps in 1000 iterations of the shipped recipe, so a steadier figure
+than one window's end); runs that share a label are taken as seeds of one method (one arm of
+Fig. 14) and get a second table with the mean and range of those figures over their seeds.
 """
 
 from __future__ import annotations
