@@ -190,7 +190,12 @@ def summary_tables(runs: Mapping[str, Sequence[Mapping]], window: int = 200,
                    marks: Sequence[int] = (), late: int = 1000) -> str:
     """Markdown: one row per run (:func:`summarize`), then, where runs share a label (a label
     repeated as ``name'``, ``name''`` by :func:`main`), the mean and range over those seeds."""
-    sums = {label: summarize(rows, window, marks, late) for label, rows in runs.items()}
+    sums: dict[str, RunSummary] = {}
+    for label, rows in runs.items():
+        try:
+            sums[label] = summarize(rows, window, marks, late)
+        except LogError as exc:
+            raise LogError(f"run {label!r}: {exc}") from None
     head = ["run", *[f"@{m}" for m in marks], "end", "peak (iteration)",
             f"all grasps, last {late} it.", "iterations", "grasps"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -290,9 +295,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.table:
             longest = max((len(r) for r in runs.values()), default=0)
             marks = args.marks if args.marks is not None else list(range(500, longest + 1, 500))
-            for label, rows in runs.items():
-                if not any(str(r["primitive"]) == "grasp" for r in rows):
-                    raise LogError(f"run {label!r} has no grasp attempt to summarise")
             table = summary_tables(runs, args.window, marks, args.late)
     except LogError as exc:
         print(f"pushgrasp-plot: {exc}", file=sys.stderr)
