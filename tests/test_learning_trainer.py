@@ -459,3 +459,45 @@ def test_the_next_selection_takes_the_bootstrap_argmax_and_chooses_the_same(tmp_
     greedy_after_bootstrap = sum(not r["explored"] for r in rows[1:])
     assert checks_again - checks >= greedy_after_bootstrap > 0
 
+
+
+
+class LosingWorkcell(SyntheticWorkcell):
+    """Every action executes and changes nothing by itself; a push moves an object out of the
+    workspace while ``lose`` is set."""
+
+    lose = True
+
+    def execute(self, action, heightmaps):
+        from pushgrasp.workcell import Outcome
+
+        self.out = self.lose and action.primitive == "push"
+        return Outcome(action, (0.0, 0.0, 0.0), 0.0, True, False, 0.01, None)
+
+
+def test_push_lost_reward_replaces_the_push_reward_only_for_a_push_that_lost_an_object():
+    """The paper (null) pays 0.5 for a push that changed the scene, even one that pushed an
+    object out; push_lost_reward=0 pays that push 0, while a push that kept every object in
+    still earns 0.5 and a failed grasp 0."""
+    from pushgrasp.learning.trainer import act
+    from pushgrasp.workcell import RESET_OUT, Action
+
+    wc = LosingWorkcell(size=SIZE, n_objects=2, seed=0, block_half=4)
+    state = wc.observe()
+    push, grasp = Action("push", 0, 10, 10, 0.0), Action("grasp", 0, 10, 10, 0.0)
+    changed = lambda *a: True  # noqa: E731  (the change detector sees a change)
+    paper, withheld = config("unused"), config("unused")
+    withheld.agent.push_lost_reward = 0.0
+    for cfg, want in ((paper, 0.5), (withheld, 0.0)):
+        acted = act(wc, push, state, changed, None, cfg, 0)
+        assert (acted.reset_reason, acted.changed, acted.reward) == (RESET_OUT, True, want)
+    wc.lose = False
+    acted = act(wc, push, state, changed, None, withheld, 0)
+    assert (acted.reset_reason, acted.reward) == (None, 0.5)
+    assert act(wc, grasp, state, changed, None, withheld, 0).reward == 0.0
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), "zero"])
+def test_push_lost_reward_must_be_null_or_a_finite_number(bad):
+    with pytest.raises(ValueError, match="agent.push_lost_reward"):
+        AgentConfig(push_lost_reward=bad).validate()

@@ -63,6 +63,7 @@ from pushgrasp.learning.policy_file import is_policy_file, load_policy
 from pushgrasp.learning.replay import ReplayBuffer
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
+from pushgrasp.workcell import RESET_OUT
 
 # the model keys that shape the networks: a checkpoint or initial weights must agree on them
 _MODEL_SHAPE_KEYS = ("trunk", "trunk_scale", "trunk_stride", "light_channels", "light_dilations",
@@ -101,10 +102,10 @@ def act(workcell: Any, action: Any, state: Any, change_fn: Callable[[Any, Any, A
     changed = bool(outcome.grasp_success) or bool(outcome.executed and change_fn(
         state, nxt, change_cfg))
     t_perc = time.perf_counter() - t0
-    r = reward(action.primitive, outcome.executed, outcome.grasp_success, changed, cfg.agent,
-               cfg.ablation)
-    streak = 0 if changed else no_change_streak + 1
     reason = workcell.needs_reset()
+    r = reward(action.primitive, outcome.executed, outcome.grasp_success, changed, cfg.agent,
+               cfg.ablation, object_lost=reason == RESET_OUT)
+    streak = 0 if changed else no_change_streak + 1
     if reason is None and streak >= cfg.trainer.no_change_reset:
         reason = NO_CHANGE
     return Acted(outcome, nxt, changed, r, streak, reason, t_perc)
