@@ -462,23 +462,24 @@ def test_the_next_selection_takes_the_bootstrap_argmax_and_chooses_the_same(tmp_
 
 
 
+
 class LosingWorkcell(SyntheticWorkcell):
-    """Every action executes and changes nothing by itself; a push moves an object out of the
-    workspace while ``lose`` is set."""
+    """Every action executes and grasps nothing; while ``lose`` is set it moves an object out
+    of the workspace."""
 
     lose = True
 
     def execute(self, action, heightmaps):
         from pushgrasp.workcell import Outcome
 
-        self.out = self.lose and action.primitive == "push"
+        self.out = self.lose
         return Outcome(action, (0.0, 0.0, 0.0), 0.0, True, False, 0.01, None)
 
 
-def test_push_lost_reward_replaces_the_push_reward_only_for_a_push_that_lost_an_object():
-    """The paper (null) pays 0.5 for a push that changed the scene, even one that pushed an
-    object out; push_lost_reward=0 pays that push 0, while a push that kept every object in
-    still earns 0.5 and a failed grasp 0."""
+def test_lost_object_reward_replaces_the_reward_only_of_an_action_that_lost_an_object():
+    """The paper (null) pays a push that changed the scene 0.5 even when it pushed an object
+    out, and a failed grasp 0 either way; lost_object_reward=-0.5 pays both -0.5 when they lost
+    an object, and leaves every other action as eqs 42-45 pay it."""
     from pushgrasp.learning.trainer import act
     from pushgrasp.workcell import RESET_OUT, Action
 
@@ -486,18 +487,19 @@ def test_push_lost_reward_replaces_the_push_reward_only_for_a_push_that_lost_an_
     state = wc.observe()
     push, grasp = Action("push", 0, 10, 10, 0.0), Action("grasp", 0, 10, 10, 0.0)
     changed = lambda *a: True  # noqa: E731  (the change detector sees a change)
-    paper, withheld = config("unused"), config("unused")
-    withheld.agent.push_lost_reward = 0.0
-    for cfg, want in ((paper, 0.5), (withheld, 0.0)):
-        acted = act(wc, push, state, changed, None, cfg, 0)
+    paper, costly = config("unused"), config("unused")
+    costly.agent.lost_object_reward = -0.5
+    for cfg, action, want in ((paper, push, 0.5), (paper, grasp, 0.0), (costly, push, -0.5),
+                              (costly, grasp, -0.5)):
+        acted = act(wc, action, state, changed, None, cfg, 0)
         assert (acted.reset_reason, acted.changed, acted.reward) == (RESET_OUT, True, want)
     wc.lose = False
-    acted = act(wc, push, state, changed, None, withheld, 0)
-    assert (acted.reset_reason, acted.reward) == (None, 0.5)
-    assert act(wc, grasp, state, changed, None, withheld, 0).reward == 0.0
+    for action, want in ((push, 0.5), (grasp, 0.0)):
+        acted = act(wc, action, state, changed, None, costly, 0)
+        assert (acted.reset_reason, acted.reward) == (None, want)
 
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), "zero"])
-def test_push_lost_reward_must_be_null_or_a_finite_number(bad):
-    with pytest.raises(ValueError, match="agent.push_lost_reward"):
-        AgentConfig(push_lost_reward=bad).validate()
+def test_lost_object_reward_must_be_null_or_a_finite_number(bad):
+    with pytest.raises(ValueError, match="agent.lost_object_reward"):
+        AgentConfig(lost_object_reward=bad).validate()

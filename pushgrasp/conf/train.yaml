@@ -38,7 +38,7 @@ agent:
   grasp_symmetric_loss: true
   grasp_reward: 1.0
   push_reward: 0.5
-  push_lost_reward: null     # the paper; 0.0 = a push that moved an object out of the workspace earns 0
+  lost_object_reward: null   # the paper; e.g. -0.5 = an action that moved an object out of the workspace earns -0.5
   bootstrap_on_reset: false
   future_value: target_max   # eq. 34; double = double DQN (pushgrasp.learning.agent)
   no_change_future: bootstrap  # eq. 34; zero = VPG: a failed action that changed nothing has no future term

@@ -71,17 +71,17 @@ def reward(primitive: str, executed: bool, grasp_success: bool, change_detected:
            cfg: AgentConfig, ablation: AblationConfig, object_lost: bool = False) -> float:
     """Eqs 42-45: grasp success 1; push with a detected change 0.5; otherwise 0.
 
-    ``object_lost``: the push moved an object out of the workspace. The paper pays it like any
-    push that changed the scene; ``cfg.push_lost_reward`` (a departure, None by default) is what
-    such a push earns instead."""
+    ``object_lost``: the action moved an object out of the workspace (pushed, knocked or
+    thrown out; not one a grasp lifted). The paper pays it as any other action;
+    ``cfg.lost_object_reward`` (a departure, None by default) is what it earns instead."""
     if not executed:
         return 0.0
+    if object_lost and cfg.lost_object_reward is not None:
+        return cfg.lost_object_reward
     if primitive == "grasp":
         return cfg.grasp_reward if grasp_success else 0.0
     if ablation.no_push_reward:
         return 0.0
-    if object_lost and cfg.push_lost_reward is not None:
-        return cfg.push_lost_reward
     return cfg.push_reward if change_detected else 0.0
 
 

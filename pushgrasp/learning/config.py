@@ -140,10 +140,10 @@ class AgentConfig:
     grasp_symmetric_loss: bool = True  # also train the grasp at theta + 180 deg (same grasp)
     grasp_reward: float = 1.0  # eq. 42
     push_reward: float = 0.5  # eq. 43
-    # what a push earns when it moved an object out of the workspace: None (the paper: eq. 43,
-    # push_reward, as for any push that changed the scene) | a number, e.g. 0.0 (a departure: no
-    # credit for losing an object; see docs/EXPERIMENTS.md section 20)
-    push_lost_reward: float | None = None
+    # what an action earns when it moved an object out of the workspace (pushed, knocked or
+    # thrown out, not lifted): None (the paper: eqs 42-45 as for any action) | a number, e.g.
+    # -0.5 (a departure: losing an object costs; see docs/EXPERIMENTS.md section 20)
+    lost_object_reward: float | None = None
     bootstrap_on_reset: bool = False  # False: y = r when the scene is reset after the action
     # future term of the label: target_max (eq. 34: max_a Q_target(s', a)) | double (Q_target at
     # the online net's argmax, van Hasselt et al.'s double DQN; one network pass per iteration)
@@ -191,11 +191,10 @@ class AgentConfig:
             raise ValueError(f"agent.target_sync_every must be >= 1, got "
                              f"{self.target_sync_every}")
         _positive(s, "huber_delta", self.huber_delta)
-        if self.push_lost_reward is not None and not (
-                isinstance(self.push_lost_reward, (int, float))
-                and math.isfinite(self.push_lost_reward)):
-            raise ValueError("agent.push_lost_reward must be null (the paper) or a finite number "
-                             f"(e.g. 0.0), got {self.push_lost_reward!r}")
+        lost = self.lost_object_reward
+        if lost is not None and not (isinstance(lost, (int, float)) and math.isfinite(lost)):
+            raise ValueError("agent.lost_object_reward must be null (the paper) or a finite "
+                             f"number (e.g. -0.5), got {lost!r}")
         if not 0 < self.lr_decay_factor <= 1:
             raise ValueError(f"agent.lr_decay_factor must be in (0, 1], got {self.lr_decay_factor}")
         if any(not isinstance(u, int) or u < 1 for u in self.lr_decay_at):
