@@ -131,14 +131,16 @@ class LearningPolicy:
     """Grasps at (1, 1) and records what run_episode hands to ``learn``."""
 
     def __init__(self):
-        self.learned = []
+        self.learned, self.lost = [], []
 
     def __call__(self, hm):
         return Decision(Action("grasp", 0, 1, 1, 0.5), None, None)
 
-    def learn(self, hm, action, executed, grasp_success, change_detected, hm_next):
+    def learn(self, hm, action, executed, grasp_success, change_detected, hm_next,
+              object_lost=False):
         self.learned.append((float(hm.height[0, 0]), action.primitive, executed, grasp_success,
                              change_detected, float(hm_next.height[0, 0])))
+        self.lost.append(object_lost)
 
 
 def test_online_learning_sees_every_action_but_the_last_with_its_outcome():
@@ -150,9 +152,24 @@ def test_online_learning_sees_every_action_but_the_last_with_its_outcome():
     # (objects before, primitive, executed, success, change, objects after) per action
     assert policy.learned == [(2.0, "grasp", True, False, False, 2.0),
                               (2.0, "grasp", True, True, True, 1.0)]
+    assert policy.lost == [False, False]  # a cell that pushed nothing out
 
 
-def _online_policy(lr=0.002):
+def test_online_learning_is_told_which_action_moved_an_object_out():
+    """The push that moves an object out is handed to ``learn`` with object_lost=True, the
+    grasps after it (the count stays 1) with False."""
+    class PushingLearner(LearningPolicy):
+        def __call__(self, hm):
+            prim = "push" if not self.learned else "grasp"
+            return Decision(Action(prim, 0, 1, 1, 0.5), None, None)
+
+    policy = PushingLearner()
+    rows, _ = run_episode(PushOutCell(3), policy, lambda p, c, e: e, 0, 10, 100)
+    assert [r["pushed_out"] for r in rows] == [1, 1, 1]
+    assert policy.lost == [True, False]  # the last action ends the run and teaches nothing
+
+
+def _online_policy(lr=0.002, **agent_cfg):
     from pushgrasp.apps.policy import OnlineLearningPolicy
     from pushgrasp.learning.agent import Agent
     from pushgrasp.learning.config import AgentConfig, ModelConfig
@@ -160,7 +177,7 @@ def _online_policy(lr=0.002):
     model = ModelConfig(name="tiny", trunk="light", trunk_scale=0.5, trunk_stride=4,
                         light_channels=[8, 8, 8], head_channels=8, device="cpu",
                         precision="fp32")
-    agent = Agent(model, AgentConfig(future_value="double", lr_decay_at=[1]),
+    agent = Agent(model, AgentConfig(future_value="double", lr_decay_at=[1], **agent_cfg),
                   heightmap_size=64, seed=0)
     return OnlineLearningPolicy(agent, lr)
 
@@ -202,3 +219,22 @@ def test_online_policy_learns_a_failed_grasp_down_and_restores_the_trained_weigh
         assert torch.equal(agent.target.state_dict()[k], t), k
     assert not agent.optimizer.state and agent.updates == 0
     assert policy(hm).action == d.action  # the same first choice in every run
+
+
+def test_online_learning_prices_a_lost_object_as_training_does():
+    """With agent.lost_object_reward=-0.5 a failed grasp that moved an object out is labelled
+    -0.5 + gamma * v instead of gamma * v (two policies built alike, so v is the same); with
+    the paper's null the flag changes nothing."""
+    from pushgrasp.learning.synthetic import SyntheticWorkcell
+
+    hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
+
+    def label(object_lost, **agent_cfg):
+        policy = _online_policy(**agent_cfg)
+        a = policy(hm).action
+        return policy.learn(hm, Action("grasp", a.rotation, a.row, a.col, a.q_value), True,
+                            False, False, hm, object_lost=object_lost)
+
+    plain = label(False, lost_object_reward=-0.5)
+    assert abs(label(True, lost_object_reward=-0.5) - (plain - 0.5)) < 1e-5
+    assert abs(label(True) - plain) < 1e-5

@@ -157,6 +157,7 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
     hm = workcell.observe()
     rows: list[dict] = []
     steps: list[Step] = []
+    out_before = pushed_out()
     for k in range(max_actions):
         decision = policy(hm)
         out = workcell.execute(decision.action, hm)
@@ -178,9 +179,13 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
             on_step(row, hm, decision)
         if end_of_run(steps, n_objects, max_failures) is not None:
             break
+        # this action moved an object out (agent.lost_object_reward prices it when learning)
+        lost = out_before is not None and (row["pushed_out"] or 0) > out_before
+        out_before = row["pushed_out"]
         learn = getattr(policy, "learn", None)
         if learn is not None:  # VPG's test protocol: learn from the action, the run goes on
-            learn(hm, a, bool(out.executed), bool(out.grasp_success), changed, hm_next)
+            learn(hm, a, bool(out.executed), bool(out.grasp_success), changed, hm_next,
+                  object_lost=lost)
         hm = hm_next
     return rows, n_objects
 

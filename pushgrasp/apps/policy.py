@@ -89,15 +89,18 @@ class OnlineLearningPolicy:
         return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
 
     def learn(self, hm: Any, action: Any, executed: bool, grasp_success: bool,
-              change_detected: bool, hm_next: Any) -> float:
+              change_detected: bool, hm_next: Any, object_lost: bool = False) -> float:
         """One SGD step on the executed action of ``hm`` (eq. 34 label from ``hm_next``; the run
         goes on, so the future term is kept unless ``no_change_future: zero`` drops it for a
-        failed action that changed nothing); returns the label."""
+        failed action that changed nothing; ``object_lost``: the action moved an object out of
+        the workspace, which ``agent.lost_object_reward`` prices as in training); returns the
+        label."""
         from pushgrasp.learning.agent import reward
         from pushgrasp.learning.networks import PRIMITIVES
 
         a = self.agent
-        r = reward(action.primitive, executed, grasp_success, change_detected, a.cfg, a.ablation)
+        r = reward(action.primitive, executed, grasp_success, change_detected, a.cfg, a.ablation,
+                   object_lost=object_lost)
         terminal = a.no_future(False, change_detected, grasp_success)
         nv, best, self._maps = a.bootstrap(hm_next.color, hm_next.height, terminal)
         self._greedy = a.action_at(best, self._maps)  # the next decision, found already
