@@ -238,3 +238,24 @@ def test_online_learning_prices_a_lost_object_as_training_does():
     plain = label(False, lost_object_reward=-0.5)
     assert abs(label(True, lost_object_reward=-0.5) - (plain - 0.5)) < 1e-5
     assert abs(label(True) - plain) < 1e-5
+
+
+def test_evaluation_sets_the_edge_first_rule_over_the_checkpoints_and_checks_it():
+    """pushgrasp-eval edge_first_pixels=N / edge_first_bonus=B replace the checkpoint's agent
+    settings (null keeps them); a bad value is refused naming the key as given."""
+    import pytest
+    from omegaconf import OmegaConf
+
+    from pushgrasp.apps.policy import with_selection_rule
+    from pushgrasp.learning.config import AgentConfig
+
+    saved = AgentConfig(action_mask="objects", edge_first_pixels=4)
+    keep = with_selection_rule(saved, OmegaConf.create({"edge_first_pixels": None,
+                                                        "edge_first_bonus": None}))
+    assert keep is saved
+    new = with_selection_rule(saved, OmegaConf.create({"edge_first_pixels": 15,
+                                                       "edge_first_bonus": 0.3}))
+    assert (new.edge_first_pixels, new.edge_first_bonus, new.action_mask) == (15, 0.3, "objects")
+    assert saved.edge_first_pixels == 4  # the loaded config itself is left alone
+    with pytest.raises(ValueError, match="edge_first_bonus.*given to the evaluation"):
+        with_selection_rule(saved, OmegaConf.create({"edge_first_bonus": -1.0}))

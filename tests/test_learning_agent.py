@@ -341,3 +341,51 @@ def test_labels_future_term_takes_its_max_over_the_grasps_the_landing_check_acce
                             maps=maps, greedy=again).action is again
             with pytest.raises(ValueError, match="pass maps="):
                 a.select(hm.color, hm.height, 0, np.random.default_rng(0), greedy=again)
+
+
+def test_edge_first_takes_a_border_grasp_within_the_bonus_and_leaves_the_labels_alone():
+    """agent.edge_first_pixels: the best grasp within that many pixels of the heightmap's border
+    replaces the greedy action when its Q is at most edge_first_bonus below it; masks and the
+    landing check still apply; the labels' future term is still eq. 34's greedy value."""
+    g = torch.full((36, SIZE, SIZE), -1.0)
+    g[3, 30, 30] = 1.0  # the greedy grasp, mid-table
+    g[5, 2, 40] = 0.8  # 2 pixels from the top border
+    g[6, 40, SIZE - 4] = 0.7  # 3 pixels from the right border
+    maps = {"push": torch.full((36, SIZE, SIZE), 0.1), "grasp": g}
+    plain = make_agent()
+    best = plain.greedy(maps)
+    assert (best.row, best.col) == (30, 30)
+
+    def chosen(pixels, bonus=float("inf"), masks=None, landing=None):
+        a = make_agent(AgentConfig(edge_first_pixels=pixels, edge_first_bonus=bonus))
+        act = a.edge_first(a.greedy(maps, masks, landing), g, masks, landing)
+        return act.primitive, act.rotation, act.row, act.col, round(act.q_value, 6)
+
+    assert chosen(3) == ("grasp", 5, 2, 40, 0.8)  # its own, unraised Q
+    assert chosen(2, bonus=0.5) == ("grasp", 3, 30, 30, 1.0)  # (2, 40) is outside 2 pixels
+    assert chosen(2)[4] == -1.0  # .inf: any allowed border grasp beats the greedy one
+    assert chosen(3, bonus=0.25) == ("grasp", 5, 2, 40, 0.8)
+    assert chosen(3, bonus=0.1) == ("grasp", 3, 30, 30, 1.0)  # 0.8 + 0.1 < 1.0
+    assert chosen(4) == ("grasp", 5, 2, 40, 0.8)  # both in the band: the better one
+    no_top = torch.ones(SIZE, SIZE, dtype=torch.bool)
+    no_top[:5] = False
+    assert chosen(4, masks={"push": no_top, "grasp": no_top})[2:4] == (40, SIZE - 4)
+    assert chosen(4, landing=lambda r, i, j: (i, j) != (2, 40))[2:4] == (40, SIZE - 4)
+    assert chosen(4, landing=lambda r, i, j: i == 30)[2:4] == (30, 30)  # none accepted
+    # through select: on only when the option is set, and the labels keep the greedy value
+    height = np.zeros((SIZE, SIZE), np.float32)
+    color = np.zeros((SIZE, SIZE, 3), np.uint8)
+    on = make_agent(AgentConfig(edge_first_pixels=3))
+    constant(on.target, 0.1, 0.2)
+    rng = np.random.default_rng(0)
+    assert on.select(color, height, 0, rng, explore=False, maps=maps).action.row == 2
+    assert plain.select(color, height, 0, rng, explore=False, maps=maps).action.row == 30
+    assert on.next_values(color, height)[0] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("field,value", [("edge_first_pixels", -1), ("edge_first_pixels", 2.5),
+                                         ("edge_first_bonus", -0.1),
+                                         ("edge_first_bonus", float("nan"))])
+def test_edge_first_refuses_bad_settings_by_name(field, value):
+    with pytest.raises(ValueError, match=f"agent.{field}"):
+        AgentConfig(**{field: value}).validate()

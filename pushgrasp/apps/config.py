@@ -151,6 +151,10 @@ class EvalAppConfig:
     # restored at every run's start (apps.policy.OnlineLearningPolicy); false: a frozen policy
     learn_online: bool = True
     online_learning_rate: float = 1.0e-4  # VPG's (and the paper's) training rate
+    # the selection rule agent.edge_first_pixels / edge_first_bonus (learning.agent.Agent.
+    # edge_first) for this evaluation; null: the checkpoint's own setting
+    edge_first_pixels: int | None = None
+    edge_first_bonus: float | None = None
     qmap_pngs: int = 2  # Q-map heatmaps saved per scenario (first actions of the first run)
     video: bool = False  # MP4 of the first run of each scenario
     output_dir: str | None = None  # null: hydra's output directory

@@ -19,6 +19,7 @@ facing an unchanged scene repeats a failed grasp until the clearance rule ends t
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -110,6 +111,22 @@ class OnlineLearningPolicy:
         return label
 
 
+def with_selection_rule(agent_cfg: Any, cfg: DictConfig) -> Any:
+    """``agent_cfg`` with the evaluation's ``edge_first_pixels`` / ``edge_first_bonus`` where
+    they are given (not null), checked as ``agent.*`` settings are."""
+    given = {k: cfg.get(k) for k in ("edge_first_pixels", "edge_first_bonus")}
+    given = {k: v for k, v in given.items() if v is not None}
+    if not given:
+        return agent_cfg
+    out = dataclasses.replace(agent_cfg, **given)
+    try:
+        out.validate()
+    except ValueError as exc:
+        raise ValueError(f"{exc} (given to the evaluation as "
+                         f"{', '.join(f'{k}={v!r}' for k, v in given.items())})") from None
+    return out
+
+
 def greedy_policy(cfg: DictConfig) -> Policy:
     """Heightmaps -> Decision, from the checkpoint of ``cfg`` (see module doc)."""
     from pushgrasp.learning.agent import Agent
@@ -118,6 +135,7 @@ def greedy_policy(cfg: DictConfig) -> Policy:
     objs = to_objects(cfg, "perception", "model")
     model = None if cfg.model_from_checkpoint else objs["model"]
     agent = Agent.from_checkpoint(path, model=model, normalization=objs["perception"].normalize)
+    agent.cfg = with_selection_rule(agent.cfg, cfg)
     print(f"[policy] {agent.describe()}", flush=True)
     if bool(cfg.get("learn_online", False)):
         print(f"[policy] learning online during each run (VPG's test protocol), lr "

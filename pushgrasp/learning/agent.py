@@ -22,7 +22,9 @@
   ``action_mask: objects`` (an option; the paper lets every pixel compete) restricts the argmax
   of selection and of the labels to pixels near an object, as SPOT (the paper's ref. [11])
   masks its actions: the measured failure it removes is the grasp aimed at bare table, half of
-  all failed grasps of an unmasked run (docs/EXPERIMENTS.md).
+  all failed grasps of an unmasked run (docs/EXPERIMENTS.md). ``edge_first_pixels`` (an
+  option, selection only) takes a grasp near the heightmap's border before the greedy one
+  (:meth:`Agent.edge_first`); the labels keep eq. 34's greedy action.
 - Loss (eq. 41): Huber (quadratic below |Q - y| = 1) on the executed pixel and rotation only;
   for a grasp optionally also on the rotation 180 degrees apart, which is the same parallel-jaw
   grasp (VPG). No other pixel contributes, so no other output receives gradient. The batch loss
@@ -253,6 +255,32 @@ class Agent:
                 return Action("grasp", r, row, col, qq)
         return None
 
+    def edge_first(self, best: Action, grasp_q: torch.Tensor,
+                   masks: dict[str, torch.Tensor] | None,
+                   landing: Callable[[int, int, int], bool] | None) -> Action:
+        """``edge_first_pixels`` (an option; selection only): the best grasp whose centre lies
+        within that many pixels of the heightmap's border (among those ``masks`` and ``landing``
+        allow) replaces the greedy action ``best`` when its Q is at most ``edge_first_bonus``
+        below ``best``'s. Objects at the workspace edge are then cleared first, before a grasp
+        next to them can knock them over it. The labels (:meth:`next_values`,
+        :meth:`bootstrap`) keep eq. 34's greedy action."""
+        h, w = grasp_q.shape[-2:]
+        k = self.cfg.edge_first_pixels
+        band = torch.ones((h, w), dtype=torch.bool, device=grasp_q.device)
+        band[k:h - k, k:w - k] = False
+        if masks is not None:
+            band &= masks["grasp"]
+        if not bool(band.any()):
+            return best
+        m = grasp_q.masked_fill(~band, float("-inf"))
+        cand = self._landing_grasp(m, landing) if landing else None
+        if cand is None and landing is None:
+            flat = int(torch.argmax(m))
+            cand = Action("grasp", *self._unravel(flat, m), float(m.reshape(-1)[flat]))
+        if cand is None or cand.q_value + self.cfg.edge_first_bonus < best.q_value:
+            return best
+        return cand
+
     def _landing_on(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """The workcell's landing check on ``height`` (None: none is set)."""
         return self.landing_check(height) if self.landing_check is not None else None
@@ -276,6 +304,8 @@ class Agent:
         explored = bool(explore and rng.random() < eps)
         if not explored:
             action = greedy if greedy is not None else self.greedy(maps, masks, landing)
+            if self.cfg.edge_first_pixels > 0 and "grasp" in maps:
+                action = self.edge_first(action, maps["grasp"], masks, landing)
         elif self.cfg.exploration == "primitive":
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             action = self.greedy({p: maps[p]}, masks, landing)
