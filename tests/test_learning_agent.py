@@ -343,43 +343,49 @@ def test_labels_future_term_takes_its_max_over_the_grasps_the_landing_check_acce
                 a.select(hm.color, hm.height, 0, np.random.default_rng(0), greedy=again)
 
 
-def test_edge_first_takes_a_border_grasp_within_the_bonus_and_leaves_the_labels_alone():
-    """agent.edge_first_pixels: the best grasp within that many pixels of the heightmap's border
-    replaces the greedy action when its Q is at most edge_first_bonus below it; masks and the
+def test_edge_first_takes_a_grasp_on_a_border_object_within_the_bonus_and_keeps_the_labels():
+    """agent.edge_first_pixels: the best grasp centred on an object pixel within that many
+    pixels of the heightmap's border replaces the greedy action when its Q is at most
+    edge_first_bonus below it; bare table at the border is never a candidate; masks and the
     landing check still apply; the labels' future term is still eq. 34's greedy value."""
+    height = np.zeros((SIZE, SIZE), np.float32)
+    for r, c in ((30, 30), (2, 40), (40, SIZE - 4)):
+        height[r - 1:r + 2, c - 1:c + 2] = 0.03  # three small objects
     g = torch.full((36, SIZE, SIZE), -1.0)
-    g[3, 30, 30] = 1.0  # the greedy grasp, mid-table
-    g[5, 2, 40] = 0.8  # 2 pixels from the top border
-    g[6, 40, SIZE - 4] = 0.7  # 3 pixels from the right border
+    g[:, 0, :] = 5.0  # bare table along the top border: never an edge-first candidate
+    g[3, 30, 30] = 1.0  # the greedy grasp on an object, mid-table
+    g[5, 2, 40] = 0.8  # on an object 2 pixels from the top border
+    g[6, 40, SIZE - 4] = 0.7  # on an object 3 pixels from the right border
+    g[:, 0, 0] = -1.0
     maps = {"push": torch.full((36, SIZE, SIZE), 0.1), "grasp": g}
+    on_objects = {p: torch.from_numpy(height > 0.01) for p in ("push", "grasp")}
     plain = make_agent()
-    best = plain.greedy(maps)
-    assert (best.row, best.col) == (30, 30)
+    assert (plain.greedy(maps, on_objects).row, plain.greedy(maps, on_objects).col) == (30, 30)
 
-    def chosen(pixels, bonus=float("inf"), masks=None, landing=None):
+    def chosen(pixels, bonus=float("inf"), masks=on_objects, landing=None):
         a = make_agent(AgentConfig(edge_first_pixels=pixels, edge_first_bonus=bonus))
-        act = a.edge_first(a.greedy(maps, masks, landing), g, masks, landing)
+        act = a.edge_first(a.greedy(maps, masks, landing), g, height, masks, landing)
         return act.primitive, act.rotation, act.row, act.col, round(act.q_value, 6)
 
     assert chosen(3) == ("grasp", 5, 2, 40, 0.8)  # its own, unraised Q
-    assert chosen(2, bonus=0.5) == ("grasp", 3, 30, 30, 1.0)  # (2, 40) is outside 2 pixels
-    assert chosen(2)[4] == -1.0  # .inf: any allowed border grasp beats the greedy one
     assert chosen(3, bonus=0.25) == ("grasp", 5, 2, 40, 0.8)
     assert chosen(3, bonus=0.1) == ("grasp", 3, 30, 30, 1.0)  # 0.8 + 0.1 < 1.0
-    assert chosen(4) == ("grasp", 5, 2, 40, 0.8)  # both in the band: the better one
-    no_top = torch.ones(SIZE, SIZE, dtype=torch.bool)
-    no_top[:5] = False
-    assert chosen(4, masks={"push": no_top, "grasp": no_top})[2:4] == (40, SIZE - 4)
-    assert chosen(4, landing=lambda r, i, j: (i, j) != (2, 40))[2:4] == (40, SIZE - 4)
+    assert chosen(2)[2:] == (1, 39, -1.0)  # row 2 lies outside a 2-pixel band; row 1 is in
+    assert chosen(1)[2:4] == (30, 30)  # no object pixel within 1 of the border: the greedy one
+    assert chosen(4, masks=None)[2:4] == (2, 40)  # not the bare table's 5.0
+    no_top = {p: m.clone() for p, m in on_objects.items()}
+    no_top["grasp"][:5] = False
+    assert chosen(4, masks=no_top)[2:4] == (40, SIZE - 4)
+    assert chosen(4, landing=lambda r, i, j: (i, j) != (2, 40) and i > 1)[2:4] == (40, SIZE - 4)
     assert chosen(4, landing=lambda r, i, j: i == 30)[2:4] == (30, 30)  # none accepted
     # through select: on only when the option is set, and the labels keep the greedy value
-    height = np.zeros((SIZE, SIZE), np.float32)
     color = np.zeros((SIZE, SIZE, 3), np.uint8)
-    on = make_agent(AgentConfig(edge_first_pixels=3))
+    on = make_agent(AgentConfig(edge_first_pixels=3, edge_first_bonus=10.0))  # 0.8 + 10 > 5
     constant(on.target, 0.1, 0.2)
     rng = np.random.default_rng(0)
     assert on.select(color, height, 0, rng, explore=False, maps=maps).action.row == 2
-    assert plain.select(color, height, 0, rng, explore=False, maps=maps).action.row == 30
+    off = plain.select(color, height, 0, rng, explore=False, maps=maps).action
+    assert (off.row, off.q_value) == (0, 5.0)  # unmasked greedy: the bare-table 5.0
     assert on.next_values(color, height)[0] == pytest.approx(0.2)
 
 

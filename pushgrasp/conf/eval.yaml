@@ -25,8 +25,8 @@ testcase_jitter_yaw: 0.0175       # rad (1 degree): ... and turns it by up to th
 model_from_checkpoint: true
 learn_online: true             # VPG's test protocol: learn from each action, weights restored per run
 online_learning_rate: 1.0e-4   # VPG's (and the paper's) training rate
-edge_first_pixels: null        # null: the checkpoint's; N > 0: grasp within N px of the border first
-edge_first_bonus: null         # null: the checkpoint's (default .inf: whenever one is allowed)
+edge_first_pixels: null        # null: the checkpoint's; N > 0: grasp an object within N px of the border first
+edge_first_bonus: null         # null: the checkpoint's (default 0.5: when its Q is at most 0.5 below the best)
 qmap_pngs: 2
 video: false
 output_dir: null

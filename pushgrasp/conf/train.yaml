@@ -46,8 +46,8 @@ agent:
   mask_height: 0.01
   grasp_mask_pixels: 5
   push_mask_pixels: 25
-  edge_first_pixels: 0        # the paper; N > 0 = a grasp within N px of the border is taken first (selection only)
-  edge_first_bonus: .inf      # ... when its Q is at most this below the greedy action's
+  edge_first_pixels: 0        # the paper; N > 0 = a grasp on an object within N px of the border is taken first (selection only)
+  edge_first_bonus: 0.5       # ... when its Q is at most this below the greedy action's
   lr_decay_at: []            # the paper: constant; e.g. [1500] multiplies lr by lr_decay_factor
   lr_decay_factor: 0.1
 

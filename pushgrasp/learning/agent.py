@@ -23,7 +23,8 @@
   of selection and of the labels to pixels near an object, as SPOT (the paper's ref. [11])
   masks its actions: the measured failure it removes is the grasp aimed at bare table, half of
   all failed grasps of an unmasked run (docs/EXPERIMENTS.md). ``edge_first_pixels`` (an
-  option, selection only) takes a grasp near the heightmap's border before the greedy one
+  option, selection only) takes a grasp on an object at the heightmap's border before the
+  greedy one
   (:meth:`Agent.edge_first`); the labels keep eq. 34's greedy action.
 - Loss (eq. 41): Huber (quadratic below |Q - y| = 1) on the executed pixel and rotation only;
   for a grasp optionally also on the rotation 180 degrees apart, which is the same parallel-jaw
@@ -255,18 +256,18 @@ class Agent:
                 return Action("grasp", r, row, col, qq)
         return None
 
-    def edge_first(self, best: Action, grasp_q: torch.Tensor,
+    def edge_first(self, best: Action, grasp_q: torch.Tensor, height: np.ndarray,
                    masks: dict[str, torch.Tensor] | None,
                    landing: Callable[[int, int, int], bool] | None) -> Action:
-        """``edge_first_pixels`` (an option; selection only): the best grasp whose centre lies
-        within that many pixels of the heightmap's border (among those ``masks`` and ``landing``
-        allow) replaces the greedy action ``best`` when its Q is at most ``edge_first_bonus``
-        below ``best``'s. Objects at the workspace edge are then cleared first, before a grasp
-        next to them can knock them over it. The labels (:meth:`next_values`,
-        :meth:`bootstrap`) keep eq. 34's greedy action."""
+        """``edge_first_pixels`` (an option; selection only): the best grasp centred on an object
+        (a pixel of ``height`` above ``mask_height``) within that many pixels of the heightmap's
+        border, among those ``masks`` and ``landing`` allow, replaces the greedy action ``best``
+        when its Q is at most ``edge_first_bonus`` below ``best``'s. Objects at the workspace
+        edge are then cleared first, before a grasp next to them can knock them over it. The
+        labels (:meth:`next_values`, :meth:`bootstrap`) keep eq. 34's greedy action."""
         h, w = grasp_q.shape[-2:]
         k = self.cfg.edge_first_pixels
-        band = torch.ones((h, w), dtype=torch.bool, device=grasp_q.device)
+        band = torch.from_numpy(np.asarray(height) > self.cfg.mask_height).to(grasp_q.device)
         band[k:h - k, k:w - k] = False
         if masks is not None:
             band &= masks["grasp"]
@@ -305,7 +306,7 @@ class Agent:
         if not explored:
             action = greedy if greedy is not None else self.greedy(maps, masks, landing)
             if self.cfg.edge_first_pixels > 0 and "grasp" in maps:
-                action = self.edge_first(action, maps["grasp"], masks, landing)
+                action = self.edge_first(action, maps["grasp"], height, masks, landing)
         elif self.cfg.exploration == "primitive":
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             action = self.greedy({p: maps[p]}, masks, landing)

@@ -158,12 +158,12 @@ class AgentConfig:
     mask_height: float = 0.01  # m: a heightmap pixel above this holds an object
     grasp_mask_pixels: int = 5  # a grasp centre at most this many pixels (2 mm) from an object
     push_mask_pixels: int = 25  # a push start at most this many pixels from an object
-    # selection only, labels unchanged: the best grasp within edge_first_pixels of the heightmap's
-    # border is taken instead of the greedy action when its Q is at most edge_first_bonus below
-    # it (inf: whenever one is allowed), so objects at the edge are cleared before a grasp next
-    # to them can knock them out; 0 = off (the paper; docs/EXPERIMENTS.md section 21)
+    # selection only, labels unchanged: the best grasp centred on an object pixel within
+    # edge_first_pixels of the heightmap's border is taken instead of the greedy action when its
+    # Q is at most edge_first_bonus below it, so objects at the edge are cleared before a grasp
+    # next to them can knock them out; 0 = off (the paper; docs/EXPERIMENTS.md section 21)
     edge_first_pixels: int = 0
-    edge_first_bonus: float = math.inf
+    edge_first_bonus: float = 0.5
     # step schedule: lr * lr_decay_factor^(number of entries <= optimiser steps taken); [] = the
     # paper's constant rate
     lr_decay_at: list[int] = field(default_factory=list)
@@ -199,8 +199,8 @@ class AgentConfig:
                              f"(0: off), got {self.edge_first_pixels!r}")
         bonus = self.edge_first_bonus
         if isinstance(bonus, bool) or not isinstance(bonus, (int, float)) or not bonus >= 0:
-            raise ValueError("agent.edge_first_bonus must be a Q difference >= 0 (.inf: always "
-                             f"an edge grasp when one is allowed), got {bonus!r}")
+            raise ValueError("agent.edge_first_bonus must be a Q difference >= 0 (.inf: an edge "
+                             f"grasp whenever one is allowed), got {bonus!r}")
         if self.target_sync_every < 1:
             raise ValueError(f"agent.target_sync_every must be >= 1, got "
                              f"{self.target_sync_every}")
