@@ -373,3 +373,23 @@ def test_free_space_moves_never_dip_below_their_end_points():
         for seg in (0, 3):
             z = tcp_positions(arm, OFFSET, seg)[:, 2]
             assert z.min() >= min(z[0], z[-1]) - 0.005
+
+
+def test_no_grasp_or_push_reaches_through_the_table_with_its_elbow():
+    """At the workspace's corner nearest the base, the IK solution nearest home for one of the
+    two jaw angles of theta = 210 deg has the upper arm pointing down (elbow 0.1 m under the
+    table, which the simulated arm ran into: "arm did not settle"). Every grasp and push over
+    the near edge, at every rotation, now keeps the elbow and wrists above the table."""
+    elbow_down = np.array([-2.28, -3.62, 2.01, 0.04, -1.57, 1.91])
+    with pytest.raises(OutOfWorkspace, match="elbow at z=-0.1"):
+        motion.check_arm_above_table(elbow_down, WS.z_table, "grasp")
+    motion.check_arm_above_table(HOME, WS.z_table, "grasp")  # home is clear
+    limits = motion.joint_limits_of(FakeArm())
+    for x, y in ((-0.277, -0.155), (-0.277, 0.155), (-0.29, -0.21), (-0.29, 0.21)):
+        for r in range(36):
+            theta = r * 2 * math.pi / 36
+            for plan in (primitives.plan_grasp(HOME, x, y, 0.0, theta, WS, CFG, limits),
+                         primitives.plan_push(HOME, x, y, 0.0, theta, WS, CFG, limits)):
+                for q in (plan.approach.q_end, plan.descend.q_end):
+                    z = dh.fk_frames(q)[2:6, 2, 3]
+                    assert z.min() >= WS.z_table + motion.ARM_TABLE_CLEARANCE, (x, y, r)

@@ -140,6 +140,23 @@ def check_tcp_target(p: np.ndarray, workspace: Workspace, min_height: float,
                              f"{z_high:.4f} m (table + workspace.z_max)")
 
 
+#: m: the elbow and the wrist joints stay this far above the table (about a UR5 link's radius)
+ARM_TABLE_CLEARANCE = 0.05
+
+
+def check_arm_above_table(q: np.ndarray, z_table: float, what: str) -> None:
+    """Raise ``OutOfWorkspace`` if joints ``q`` put the elbow or a wrist joint (D-H frames 2-5)
+    less than ``ARM_TABLE_CLEARANCE`` above the table: an IK branch with the upper arm pointing
+    down reaches a TCP pose no TCP check objects to, through the table."""
+    z = dh.fk_frames(q)[2:6, 2, 3]
+    low = int(np.argmin(z))
+    if z[low] < z_table + ARM_TABLE_CLEARANCE:
+        joint = ("elbow", "wrist 1", "wrist 2", "wrist 3")[low]
+        raise OutOfWorkspace(f"{what}: joints {np.round(q, 3).tolist()} put the {joint} at "
+                             f"z={z[low]:.3f} m, less than {ARM_TABLE_CLEARANCE} m above the "
+                             f"table ({z_table}); another IK branch or jaw angle is needed")
+
+
 def solve_ik(T_base_tcp: np.ndarray, q_ref: np.ndarray, cfg: PrimitiveConfig,
              limits: np.ndarray, what: str) -> np.ndarray:
     """Joint angles for a TCP pose, nearest ``q_ref``; ``OutOfWorkspace`` if none exists."""

@@ -47,6 +47,7 @@ from pushgrasp.control.config import PrimitiveConfig, grasp_full_opening, grasp_
 from pushgrasp.control.motion import (
     PathTrajectory,
     as_config,
+    check_arm_above_table,
     check_joints,
     check_tcp_target,
     joint_limits_of,
@@ -151,16 +152,18 @@ def _segment_joint(q0: np.ndarray, q1: np.ndarray, cfg: PrimitiveConfig) -> _Seg
 
 def _approach_and_descend(q_now: np.ndarray, x: float, y: float, z_low: float, z_above: float,
                           jaw_angle_options: tuple[float, ...], cfg: PrimitiveConfig,
-                          limits: np.ndarray, what: str
+                          limits: np.ndarray, z_table: float, what: str
                           ) -> tuple[float, _Segment, _Segment]:
     """Plan travel above (x, y) and the straight descent, for the jaw angle that turns wrist 3
-    least; an angle whose motion is infeasible is skipped."""
+    least; an angle whose motion is infeasible, or whose arm would reach down through the table
+    (``check_arm_above_table``), is skipped."""
     options = []
     errors = []
     for a in jaw_angle_options:
         T_above = top_down_pose(x, y, z_above, a)
         try:
             q_above = solve_ik(T_above, q_now, cfg, limits, what)
+            check_arm_above_table(q_above, z_table, what)
         except OutOfWorkspace as exc:
             errors.append(str(exc))
             continue
@@ -171,6 +174,7 @@ def _approach_and_descend(q_now: np.ndarray, x: float, y: float, z_low: float, z
         try:
             descend = _segment_linear(q_above, T_above, np.array([x, y, z_low]), cfg, limits,
                                       cfg.linear_velocity, what)
+            check_arm_above_table(descend.q_end, z_table, what)
         except OutOfWorkspace as exc:
             errors.append(str(exc))
             continue
@@ -203,7 +207,8 @@ def plan_grasp(q_now: np.ndarray, x: float, y: float, z: float, theta: float,
     check_tcp_target((x, y, z_above), workspace, cfg.grasp_min_height, "grasp approach")
     check_tcp_target((x, y, z_lift), workspace, cfg.grasp_min_height, "grasp lift")
     jaw, approach, descend = _approach_and_descend(q_now, x, y, z_grasp, z_above,
-                                                   _jaw_candidates(theta), cfg, limits, "grasp")
+                                                   _jaw_candidates(theta), cfg, limits, table,
+                                                   "grasp")
     T_grasp = top_down_pose(x, y, z_grasp, jaw)
     lift = _segment_linear(descend.q_end, T_grasp, np.array([x, y, z_lift]), cfg, limits,
                            cfg.linear_velocity, "grasp lift")
@@ -224,7 +229,7 @@ def plan_push(q_now: np.ndarray, x: float, y: float, z: float, theta: float,
     check_tcp_target((x1, y1, z_retreat), workspace, cfg.push_min_height, "push retreat")
     jaws = tuple(a + cfg.push_jaw_angle for a in _jaw_candidates(theta))
     jaw, approach, descend = _approach_and_descend(q_now, x, y, z_push, z_above, jaws, cfg,
-                                                   limits, "push")
+                                                   limits, table, "push")
     T_start = top_down_pose(x, y, z_push, jaw)
     p_end = np.array([x1, y1, z_push])
     if length > 1e-6:
