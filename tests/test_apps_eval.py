@@ -259,3 +259,22 @@ def test_evaluation_sets_the_edge_first_rule_over_the_checkpoints_and_checks_it(
     assert saved.edge_first_pixels == 4  # the loaded config itself is left alone
     with pytest.raises(ValueError, match="edge_first_bonus.*given to the evaluation"):
         with_selection_rule(saved, OmegaConf.create({"edge_first_bonus": -1.0}))
+
+
+def test_online_policy_tells_edge_first_how_its_grasp_went_and_forgets_at_each_run():
+    """Under VPG's test protocol the policy reports each executed grasp to the agent
+    (Agent.note_outcome): a failed grasp edge_first chose is remembered, a success or a new run
+    clears the memory."""
+    from pushgrasp.learning.synthetic import SyntheticWorkcell
+
+    hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
+    policy = _online_policy(edge_first_pixels=3)
+    a = policy(hm).action
+    policy.agent._edge_chosen = a  # as if the rule had chosen it over the greedy grasp
+    policy.learn(hm, a, True, False, False, hm)
+    assert policy.agent.edge_skip == [(a.row, a.col)]
+    policy.reset()
+    assert policy.agent.edge_skip == []
+    policy.agent.edge_skip = [(1, 1)]
+    policy.learn(hm, a, True, True, True, hm)
+    assert policy.agent.edge_skip == []

@@ -395,3 +395,37 @@ def test_edge_first_takes_a_grasp_on_a_border_object_within_the_bonus_and_keeps_
 def test_edge_first_refuses_bad_settings_by_name(field, value):
     with pytest.raises(ValueError, match=f"agent.{field}"):
         AgentConfig(**{field: value}).validate()
+
+
+def test_edge_first_stays_away_from_its_last_failed_grasp_until_a_grasp_succeeds():
+    """note_outcome: a failed grasp that edge_first chose over the greedy one makes the rule
+    skip grasps within EDGE_FIRST_SKIP_PIXELS of it (the greedy grasp is taken instead, or an
+    edge grasp elsewhere); a successful grasp ends that; greedy failures change nothing."""
+    from pushgrasp.learning.agent import EDGE_FIRST_SKIP_PIXELS
+
+    height = np.zeros((SIZE, SIZE), np.float32)
+    for r, c in ((30, 30), (2, 40), (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)):
+        height[r - 1:r + 2, c - 1:c + 2] = 0.03
+    g = torch.full((36, SIZE, SIZE), -1.0)
+    g[3, 30, 30], g[5, 2, 40], g[7, 2, 40 + EDGE_FIRST_SKIP_PIXELS + 2] = 1.0, 0.9, 0.8
+    maps = {"push": torch.full((36, SIZE, SIZE), -2.0), "grasp": g}
+    color = np.zeros((SIZE, SIZE, 3), np.uint8)
+    rng = np.random.default_rng(0)
+    a = make_agent(AgentConfig(action_mask="objects", edge_first_pixels=3))
+
+    def pick():
+        return a.select(color, height, 0, rng, explore=False, maps=maps).action
+
+    first = pick()
+    assert (first.row, first.col) == (2, 40)
+    a.note_outcome(first, grasp_success=False)
+    assert a.edge_skip == [(2, 40)]
+    again = pick()  # the other edge object lies outside the skipped square
+    assert (again.row, again.col) == (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)
+    a.note_outcome(again, grasp_success=False)
+    assert (pick().row, pick().col) == (30, 30)  # both edge spots failed: the greedy grasp
+    greedy = pick()
+    a.note_outcome(greedy, grasp_success=False)  # a greedy failure leaves the memory alone
+    assert a.edge_skip == [(2, 40), (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)]
+    a.note_outcome(greedy, grasp_success=True)
+    assert a.edge_skip == [] and (pick().row, pick().col) == (2, 40)

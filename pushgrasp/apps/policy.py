@@ -82,6 +82,7 @@ class OnlineLearningPolicy:
         a.sync_target()
         a.optimizer.state.clear()  # Agent.learn sets the rate (cfg.learning_rate) at each step
         a.updates, self._maps, self._greedy = 0, None, None
+        a.edge_skip = []  # edge_first's memory of a failed grasp belongs to one run
 
     def __call__(self, hm: Any) -> Decision:
         sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False, maps=self._maps,
@@ -100,6 +101,7 @@ class OnlineLearningPolicy:
         from pushgrasp.learning.networks import PRIMITIVES
 
         a = self.agent
+        a.note_outcome(action, executed and grasp_success)
         r = reward(action.primitive, executed, grasp_success, change_detected, a.cfg, a.ablation,
                    object_lost=object_lost)
         terminal = a.no_future(False, change_detected, grasp_success)

@@ -94,6 +94,7 @@ def huber(error: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
     return torch.where(a < delta, 0.5 * error * error, delta * (a - 0.5 * delta))
 
 
+EDGE_FIRST_SKIP_PIXELS = 20  # edge_first: 4 cm (a block's longest side) around a failed grasp
 LANDING_CANDIDATES = 300  # highest-Q grasps a landing check may look through, best first
 
 
@@ -152,6 +153,10 @@ class Agent:
         self.optimizer = torch.optim.SGD(self.online.parameters(), lr=self.cfg.learning_rate,
                                          momentum=momentum, weight_decay=self.cfg.weight_decay)
         self.updates = 0  # optimiser steps taken
+        # edge_first: the grasp the rule chose over the greedy one last, and the (row, col) of
+        # each such grasp that failed since the last successful grasp (the rule skips them)
+        self._edge_chosen: Action | None = None
+        self.edge_skip: list[tuple[int, int]] = []
         self.target_version = 0  # number of target syncs; labels cached per version
 
     # -- inputs -----------------------------------------------------------------------------
@@ -264,11 +269,15 @@ class Agent:
         border, among those ``masks`` and ``landing`` allow, replaces the greedy action ``best``
         when its Q is at most ``edge_first_bonus`` below ``best``'s. Objects at the workspace
         edge are then cleared first, before a grasp next to them can knock them over it. The
-        labels (:meth:`next_values`, :meth:`bootstrap`) keep eq. 34's greedy action."""
+        labels (:meth:`next_values`, :meth:`bootstrap`) keep eq. 34's greedy action. Where the
+        last grasp it chose failed, it stays away until a grasp succeeds (:meth:`note_outcome`)."""
         h, w = grasp_q.shape[-2:]
         k = self.cfg.edge_first_pixels
         band = torch.from_numpy(np.asarray(height) > self.cfg.mask_height).to(grasp_q.device)
         band[k:h - k, k:w - k] = False
+        s = EDGE_FIRST_SKIP_PIXELS
+        for r, c in self.edge_skip:  # an edge-first grasp failed there: not again yet
+            band[max(r - s, 0):r + s + 1, max(c - s, 0):c + s + 1] = False
         if masks is not None:
             band &= masks["grasp"]
         if not bool(band.any()):
@@ -281,6 +290,18 @@ class Agent:
         if cand is None or cand.q_value + self.cfg.edge_first_bonus < best.q_value:
             return best
         return cand
+
+    def note_outcome(self, action: Action, grasp_success: bool) -> None:
+        """Tell ``edge_first`` how an executed action went: when a grasp it chose over the
+        greedy one fails, the rule skips grasps within ``EDGE_FIRST_SKIP_PIXELS`` of that spot
+        until a grasp succeeds (the greedy choice may still go there), so objects it cannot
+        hold do not become a streak of failures."""
+        if action.primitive != "grasp":
+            return
+        if grasp_success:
+            self.edge_skip = []
+        elif self._edge_chosen is not None and action == self._edge_chosen:
+            self.edge_skip.append((action.row, action.col))
 
     def _landing_on(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """The workcell's landing check on ``height`` (None: none is set)."""
@@ -306,7 +327,9 @@ class Agent:
         if not explored:
             action = greedy if greedy is not None else self.greedy(maps, masks, landing)
             if self.cfg.edge_first_pixels > 0 and "grasp" in maps:
+                greedy_action = action
                 action = self.edge_first(action, maps["grasp"], height, masks, landing)
+                self._edge_chosen = action if action is not greedy_action else None
         elif self.cfg.exploration == "primitive":
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             action = self.greedy({p: maps[p]}, masks, landing)
