@@ -266,8 +266,12 @@ def test_rg2_tool_output_and_rg_grip(client):
         assert time.monotonic() < deadline
         time.sleep(0.01)
     assert fake.rg2.width == pytest.approx(0.0)
-    s = client.rtde.wait_for_state(client.rtde.wait_for_state(0).seq)  # a state after the stop
-    assert s["tool_analog_input0"] == pytest.approx(fake.rg2.volts_closed)
+    # the stream reaches the closed voltage (the client may still hold states built before
+    # the stop when the machine is loaded, so read on until one is newer)
+    s = client.rtde.wait_for_state(0)
+    while s["tool_analog_input0"] != pytest.approx(fake.rg2.volts_closed):
+        assert time.monotonic() < deadline, s["tool_analog_input0"]
+        s = client.rtde.wait_for_state(s.seq)
     fake.rg2.object_width = 0.04
     s = client.run([us.rg_grip(0.08, 20), us.write_output_float_register(5, "rg_get_width()")])
     assert s["output_double_register_5"] == pytest.approx(80.0, abs=0.1)  # blocking: done
