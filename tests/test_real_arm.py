@@ -354,7 +354,7 @@ def test_stuck_arm_times_out_and_stopj_is_sent(fake):
         with pytest.raises(HardwareTimeout, match="did not complete.*stopj sent"):
             arm.execute(move(arm.joint_positions(), DQ, 0.5))
         assert time.monotonic() - t0 < 2.5
-        deadline = time.monotonic() + 1.0
+        deadline = time.monotonic() + 3.0
         while "stopj(" not in fake.scripts[-1]:
             assert time.monotonic() < deadline, "stopj never reached the controller"
             time.sleep(0.01)

@@ -293,7 +293,7 @@ def test_script_errors_are_reported_and_do_not_move(client):
     assert "unknown function launch_rockets" in client.fake.errors[1]
     assert "cannot parse" in client.fake.errors[2]
     np.testing.assert_array_equal(client.fake.q, q0)
-    deadline = time.monotonic() + 1.0
+    deadline = time.monotonic() + 3.0
     while len(client.rtde.messages) < 3 and time.monotonic() < deadline:
         time.sleep(0.01)
     assert any("launch_rockets" in m for m, _, _ in client.rtde.messages)

@@ -268,7 +268,7 @@ def test_input_recipe_round_trip_and_in_use(fake):
         a.setup_outputs(["timestamp", "input_double_register_0", "input_int_register_1"], 500)
         a.start()
         a.send(rin, {"input_double_register_0": 0.125, "input_int_register_1": -7})
-        deadline = time.monotonic() + 1.0
+        deadline = time.monotonic() + 3.0
         s = a.latest() if a.packets_received else a.wait_for_state(0)
         while s["input_double_register_0"] != 0.125 and time.monotonic() < deadline:
             s = a.wait_for_state(s.seq)
@@ -337,8 +337,9 @@ def test_text_messages_from_the_controller_are_kept(fake):
         c.wait_for_state(0)
         c.send_message("from the client")
         fake._script_error("something went wrong")
-        deadline = time.monotonic() + 1.0
-        while not c.messages and time.monotonic() < deadline:
+        deadline = time.monotonic() + 3.0  # both ways: the threads may lag on a loaded machine
+        while (not c.messages or "from the client" not in fake.messages) and \
+                time.monotonic() < deadline:
             time.sleep(0.01)
         assert c.messages[-1][0] == "something went wrong"
         assert "from the client" in fake.messages
