@@ -24,8 +24,7 @@
   masks its actions: the measured failure it removes is the grasp aimed at bare table, half of
   all failed grasps of an unmasked run (docs/EXPERIMENTS.md). ``edge_first_pixels`` (an
   option, selection only) takes a grasp on an object at the heightmap's border before the
-  greedy one
-  (:meth:`Agent.edge_first`); the labels keep eq. 34's greedy action.
+  greedy one (:meth:`Agent.edge_first`); the labels keep eq. 34's greedy action.
 - Loss (eq. 41): Huber (quadratic below |Q - y| = 1) on the executed pixel and rotation only;
   for a grasp optionally also on the rotation 180 degrees apart, which is the same parallel-jaw
   grasp (VPG). No other pixel contributes, so no other output receives gradient. The batch loss
@@ -269,8 +268,8 @@ class Agent:
         border, among those ``masks`` and ``landing`` allow, replaces the greedy action ``best``
         when its Q is at most ``edge_first_bonus`` below ``best``'s. Objects at the workspace
         edge are then cleared first, before a grasp next to them can knock them over it. The
-        labels (:meth:`next_values`, :meth:`bootstrap`) keep eq. 34's greedy action. Where the
-        last grasp it chose failed, it stays away until a grasp succeeds (:meth:`note_outcome`)."""
+        labels (:meth:`next_values`, :meth:`bootstrap`) keep eq. 34's greedy action. Where a grasp
+        it chose failed, it stays away until a grasp succeeds (:meth:`note_outcome`)."""
         h, w = grasp_q.shape[-2:]
         k = self.cfg.edge_first_pixels
         band = torch.from_numpy(np.asarray(height) > self.cfg.mask_height).to(grasp_q.device)
