@@ -234,12 +234,17 @@ class Agent:
                 m = m.masked_fill(~masks[p], float("-inf"))  # (H, W) broadcast over rotations
             cand = self._landing_grasp(m, landing) if p == "grasp" and landing else None
             if cand is None:
-                flat = int(torch.argmax(m))
-                cand = Action(p, *self._unravel(flat, m), float(m.reshape(-1)[flat]))
+                cand = self._argmax_action(p, m)
             if best is None or cand.q_value > best.q_value:
                 best = cand
         assert best is not None
         return best
+
+    @classmethod
+    def _argmax_action(cls, primitive: str, m: torch.Tensor) -> Action:
+        """The action at the largest value of the (36, H, W) map ``m``."""
+        flat = int(torch.argmax(m))
+        return Action(primitive, *cls._unravel(flat, m), float(m.reshape(-1)[flat]))
 
     @staticmethod
     def _unravel(flat: int, m: torch.Tensor) -> tuple[int, int, int]:
@@ -284,8 +289,7 @@ class Agent:
         m = grasp_q.masked_fill(~band, float("-inf"))
         cand = self._landing_grasp(m, landing) if landing else None
         if cand is None and landing is None:
-            flat = int(torch.argmax(m))
-            cand = Action("grasp", *self._unravel(flat, m), float(m.reshape(-1)[flat]))
+            cand = self._argmax_action("grasp", m)
         if cand is None or cand.q_value + self.cfg.edge_first_bonus < best.q_value:
             return best
         return cand
@@ -323,12 +327,14 @@ class Agent:
         landing = self._landing_on(height)
         eps = self.epsilon(iteration) if explore else 0.0
         explored = bool(explore and rng.random() < eps)
+        self._edge_chosen = None  # set below only when edge_first overrides this selection
         if not explored:
             action = greedy if greedy is not None else self.greedy(maps, masks, landing)
             if self.cfg.edge_first_pixels > 0 and "grasp" in maps:
                 greedy_action = action
                 action = self.edge_first(action, maps["grasp"], height, masks, landing)
-                self._edge_chosen = action if action is not greedy_action else None
+                if action is not greedy_action:
+                    self._edge_chosen = action
         elif self.cfg.exploration == "primitive":
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             action = self.greedy({p: maps[p]}, masks, landing)
