@@ -180,7 +180,8 @@ class Workcell:
     ``scene`` is the simulation's scene manager (``hal.sim``), or None on the real robot.
     ``testcase`` (a list of ``hal.sim.objects.ObjectSpec``) makes ``reset()`` reload a test case
     instead of dropping ``n_objects`` random training blocks (the paper trains with 10);
-    ``shapes`` drops those library shapes instead (``resting``: upright at random yaws).
+    ``shapes`` drops those library shapes instead (``resting``: upright at random yaws);
+    ``border_share`` of them start at the workspace border (``scenario.border_share``).
     """
 
     def __init__(self, arm: Arm, gripper: Gripper, camera: Camera, workspace: Workspace,
@@ -189,7 +190,8 @@ class Workcell:
                  heightmap_fn: Callable | None = None, push_fn: Callable | None = None,
                  grasp_fn: Callable | None = None,
                  manual_reset: Callable[[str], Any] | None = None,
-                 shapes: Sequence[str] | None = None, resting: bool = False) -> None:
+                 shapes: Sequence[str] | None = None, resting: bool = False,
+                 border_share: float = 0.0, border_band: float = 0.03) -> None:
         self.arm, self.gripper, self.camera = arm, gripper, camera
         self.workspace = workspace
         self.primitive_cfg = primitive_cfg
@@ -202,6 +204,7 @@ class Workcell:
         self.n_objects = int(n_objects)
         self.shapes = tuple(shapes) if shapes is not None else None
         self.resting = bool(resting)
+        self.border_share, self.border_band = float(border_share), float(border_band)
         self.rng = np.random.default_rng(seed)
         self._heightmap_fn = heightmap_fn or _default_heightmaps
         self._push_fn = push_fn or _default_push
@@ -342,6 +345,8 @@ class Workcell:
             drop = {"shapes": self.shapes} if self.shapes is not None else {}
             if self.resting:
                 drop["resting"] = True
+            if self.border_share:
+                drop.update(border_share=self.border_share, border_band=self.border_band)
             self.scene.reset(int(n_objects or self.n_objects), rng=self.rng, **drop)
         self._expected = int(self.scene.count_in_workspace())
 

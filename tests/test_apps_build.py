@@ -97,3 +97,23 @@ def test_heldout_novel_scenario_drops_held_out_shapes_upright(cfgs):
         ScenarioConfig(name="x", shapes="tools")
     with pytest.raises(ValueError, match="scenario.orientation must be random|resting"):
         ScenarioConfig(name="x", orientation="upright")
+
+
+def test_scenario_border_share_reaches_the_drop_and_bad_values_are_refused(cfgs):
+    """``scenario=train scenario.border_share=0.3``: 3 of the 10 dropped blocks are the drop's
+    border objects; the real robot, which cannot drop objects, refuses it by name."""
+    import dataclasses
+
+    sc = dataclasses.replace(load_scenario("train"), border_share=0.3, border_band=0.02)
+    cell = build_workcell(cfgs["sim"], sc, seed=1)
+    cell.reset()
+    assert sum(o.spec.keep_xy for o in cell.scene.objects) == 3
+    plain = build_workcell(cfgs["sim"], load_scenario("train"), seed=1)
+    plain.reset()
+    assert len(plain.scene.objects) == 10 and not any(o.spec.keep_xy for o in plain.scene.objects)
+    with pytest.raises(ValueError, match="border_share=0.3, which drops objects in the sim"):
+        build_workcell(cfgs["real"], sc, seed=0)
+    with pytest.raises(ValueError, match=r"scenario.border_share must be in \[0, 1\]"):
+        ScenarioConfig(name="x", border_share=2.0)
+    with pytest.raises(ValueError, match=r"scenario.border_band must be in \(0, 0.1\] m"):
+        ScenarioConfig(name="x", border_band=0.5)

@@ -217,3 +217,36 @@ def test_dropped_random_blocks_come_to_rest_on_the_table():
     assert speeds.max() < 2e-3
     assert qpos[:, 2].max() < 0.12  # on the table (or on each other), none left in the air
     assert all(ws.contains(x, y) for x, y in qpos[:, :2])
+
+
+def _edge_distance(ws: Workspace, x: float, y: float) -> float:
+    return min(x - ws.x_min, ws.x_max - x, y - ws.y_min, ws.y_max - y)
+
+
+def test_border_share_puts_that_share_of_objects_at_the_edge():
+    ws = Workspace()
+    base = O.random_training_specs(10, np.random.default_rng(3), ws)
+    # the default draws exactly what it drew before the option existed
+    assert base == O.random_training_specs(10, np.random.default_rng(3), ws, border_share=0.0)
+    assert not any(s.keep_xy for s in base)
+    specs = O.random_training_specs(10, np.random.default_rng(3), ws, border_share=0.3,
+                                    border_band=0.02)
+    edge = [_edge_distance(ws, *s.position[:2]) for s in specs]
+    # the last round(0.3 * 10) = 3 start inside the workspace within 2 cm of its edge and keep
+    # their x, y in the drop; the other 7 are VPG's central drop (10 cm from every edge)
+    assert [s.keep_xy for s in specs] == [False] * 7 + [True] * 3
+    assert all(0.0 <= e <= 0.02 for e in edge[7:])
+    assert all(e >= 0.1 - 1e-12 for e in edge[:7])
+    # over many draws every side is used and the band is filled, not one line of it
+    many = O.random_training_specs(200, np.random.default_rng(1), ws, border_share=1.0)
+    sides = {int(np.argmin([s.position[0] - ws.x_min, ws.x_max - s.position[0],
+                            s.position[1] - ws.y_min, ws.y_max - s.position[1]])) for s in many}
+    assert sides == {0, 1, 2, 3}
+    spread = [_edge_distance(ws, *s.position[:2]) for s in many]
+    assert max(spread) > 0.025 and min(spread) < 0.005
+    for bad in ({"border_share": 1.5}, {"border_share": -0.1}):
+        with pytest.raises(ValueError, match="border_share must be in"):
+            O.random_training_specs(4, np.random.default_rng(0), ws, **bad)
+    with pytest.raises(ValueError, match="border_band must be in"):
+        O.random_training_specs(4, np.random.default_rng(0), ws, border_share=0.5,
+                                border_band=0.0)

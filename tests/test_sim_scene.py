@@ -237,3 +237,26 @@ def test_out_margin_keeps_an_object_just_past_the_edge_in_play():
         assert (world.scene.objects_out() == []) is inside
     with pytest.raises(ValueError, match="out_margin"):
         SimConfig(scene={"out_margin": -0.01})
+
+
+def test_border_share_drops_objects_at_the_edge_and_keeps_them_in_play():
+    """``scene.reset(border_share=...)``: after the drop settles, objects lie at the edge far
+    more often than in the default drop, and every object is still over the workspace."""
+    def near_edge(world):
+        ws = world.workspace
+        return sum(min(c[0] - ws.x_min, ws.x_max - c[0], c[1] - ws.y_min, ws.y_max - c[1]) < 0.04
+                   for c in (T[:3, 3] for T in world.scene.object_poses().values()))
+
+    counts = {}
+    for share in (0.0, 0.5):
+        world = SimWorld(SimConfig(), seed=21)
+        n = 0
+        for k in range(4):
+            world.scene.reset(10, rng=np.random.default_rng(k), border_share=share)
+            assert world.scene.count_in_workspace() == 10 and world.scene.objects_out() == []
+            n += near_edge(world)
+        counts[share] = n
+    # of 40 objects: 1 within 4 cm of the edge in the default drop; 20 dropped there with 0.5,
+    # of which 11 stay (some roll in, some bounce out and are dropped again as any other); with
+    # the drop's usual pull into the drop area they would end 6-9 cm in, as in the default
+    assert counts[0.0] <= 3 and counts[0.5] >= 6, counts

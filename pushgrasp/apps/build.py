@@ -75,6 +75,10 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
     elif scenario.kind == ScenarioKind.testcase_dir:
         raise ValueError(f"scenario {scenario.name!r} is a folder of test cases: only "
                          f"pushgrasp-eval runs it (one row per file); train on scenario=train")
+    if scenario.border_share and getattr(world, "scene", None) is None:
+        raise ValueError(f"scenario {scenario.name!r} sets border_share={scenario.border_share}, "
+                         f"which drops objects in the simulation (robot=sim); on the real robot "
+                         f"place them by hand and leave scenario.border_share at 0")
     shapes = None
     if scenario.kind == ScenarioKind.random and (scenario.shapes != "blocks"
                                                  or scenario.orientation != "random"):
@@ -92,7 +96,8 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
                     n_objects=n_objects, seed=seed,
                     heightmap_fn=functools.partial(heightmaps, fill=fill),
                     manual_reset=input if robot_backend(cfg) == "real" else None,
-                    shapes=shapes, resting=scenario.orientation == "resting")
+                    shapes=shapes, resting=scenario.orientation == "resting",
+                    border_share=scenario.border_share, border_band=scenario.border_band)
 
 
 def load_scenario(name: str) -> ScenarioConfig:

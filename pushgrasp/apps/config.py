@@ -77,6 +77,10 @@ class ScenarioConfig:
     # orientations, random (uniform, as VPG drops blocks) | resting (upright, random yaw)
     shapes: str = "blocks"
     orientation: str = "random"
+    # random, a training option (0: VPG's drop): this share of the objects starts with its
+    # centre within border_band m of the workspace edge, where evaluation loses objects
+    border_share: float = 0.0
+    border_band: float = 0.03
 
     def __post_init__(self) -> None:
         if self.kind == ScenarioKind.random and self.n_objects < 1:
@@ -85,6 +89,12 @@ class ScenarioConfig:
         if self.shapes not in SCENARIO_SHAPE_SETS:
             raise ValueError(f"scenario.shapes must be one of {'|'.join(SCENARIO_SHAPE_SETS)}, "
                              f"got {self.shapes!r}")
+        if not 0.0 <= self.border_share <= 1.0:
+            raise ValueError(f"scenario.border_share must be in [0, 1] (the share of objects "
+                             f"dropped at the workspace border), got {self.border_share}")
+        if not 0.0 < self.border_band <= 0.1:
+            raise ValueError(f"scenario.border_band must be in (0, 0.1] m (how far inside the "
+                             f"edge a border object's centre starts), got {self.border_band}")
         if self.orientation not in ("random", "resting"):
             raise ValueError(f"scenario.orientation must be random|resting, got "
                              f"{self.orientation!r}")

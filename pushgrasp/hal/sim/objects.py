@@ -501,6 +501,9 @@ class ObjectSpec:
     euler: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # where the object came from, e.g. "case.txt:7" (named in placement errors); not compared
     source: str | None = field(default=None, compare=False)
+    # a random drop keeps this x, y (no search for a low start, no pull into the drop area):
+    # the objects ``random_training_specs(border_share=...)`` puts at the workspace border
+    keep_xy: bool = field(default=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.shape not in SHAPES:
@@ -560,7 +563,8 @@ def random_euler(rng: np.random.Generator) -> tuple[float, float, float]:
 def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace | None = None,
                           *, shapes: Sequence[str] = TRAINING_SHAPES, margin: float = 0.10,
                           drop_height: float = 0.08, layer_height: float = 0.11,
-                          resting: bool = False) -> list[ObjectSpec]:
+                          resting: bool = False, border_share: float = 0.0,
+                          border_band: float = 0.03) -> list[ObjectSpec]:
     """``n`` random objects above the workspace, ready to be dropped together.
 
     Shapes are drawn uniformly from ``shapes``, colours from the palette, orientations uniformly
@@ -569,9 +573,20 @@ def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace
     As in VPG, x, y are uniform in the workspace shrunk by ``margin`` on every side. Objects are
     stacked in layers ``layer_height`` apart starting ``drop_height`` above the table; inside a
     layer the bounding spheres do not overlap, so nothing starts in penetration.
+    ``border_share`` (a training option; 0 = VPG's drop): the last ``round(border_share * n)``
+    objects start with their centre within ``border_band`` of the workspace edge instead (a side
+    drawn uniformly, uniform along it and across the band) and keep that x, y in the drop
+    (``ObjectSpec.keep_xy``), so clutter at the border, where evaluation loses objects, is seen.
     """
     if n < 0:
         raise ValueError(f"number of objects must be >= 0, got {n}")
+    if not 0.0 <= border_share <= 1.0:
+        raise ValueError(f"border_share must be in [0, 1] (the share of objects dropped at the "
+                         f"workspace border), got {border_share}")
+    if not 0.0 < border_band <= 0.1:
+        raise ValueError(f"border_band must be in (0, 0.1] m (how far inside the workspace edge "
+                         f"a border object's centre starts), got {border_band}")
+    n_central = n - int(round(border_share * n))
     ws = workspace or Workspace()
     if not len(shapes):
         raise ValueError("random objects need at least one shape to draw from")
@@ -585,11 +600,13 @@ def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace
     specs: list[ObjectSpec] = []
     layer: list[tuple[float, float, float]] = []  # (x, y, radius) of the current layer
     z_layer = ws.z_table + drop_height
-    for _ in range(n):
+    for k in range(n):
         shape = shapes[int(rng.integers(len(shapes)))]
         r = SHAPES[shape].bounding_radius
+        at_border = k >= n_central
         for _attempt in range(30):
-            x, y = rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)
+            x, y = (_border_xy(rng, ws, border_band) if at_border
+                    else (rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)))
             if all((x - a) ** 2 + (y - b) ** 2 > (r + rb) ** 2 for a, b, rb in layer):
                 break
         else:  # layer full: start the next one above
@@ -598,8 +615,21 @@ def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace
         layer.append((x, y, r))
         upright = resting or SHAPES[shape].upright
         euler = (0.0, 0.0, float(rng.uniform(-math.pi, math.pi))) if upright else random_euler(rng)
-        specs.append(ObjectSpec(shape, random_color(rng), (x, y, z_layer), euler))
+        specs.append(ObjectSpec(shape, random_color(rng), (x, y, z_layer), euler,
+                                keep_xy=at_border))
     return specs
+
+
+def _border_xy(rng: np.random.Generator, ws: Workspace, band: float) -> tuple[float, float]:
+    """A point whose distance to the nearest workspace edge is uniform in [0, band]."""
+    side = int(rng.integers(4))
+    along = rng.uniform(0.0, 1.0)
+    inset = rng.uniform(0.0, band)
+    if side < 2:  # the x_min / x_max edge, anywhere along y
+        x = ws.x_min + inset if side == 0 else ws.x_max - inset
+        return x, ws.y_min + along * (ws.y_max - ws.y_min)
+    y = ws.y_min + inset if side == 2 else ws.y_max - inset
+    return ws.x_min + along * (ws.x_max - ws.x_min), y
 
 
 # --------------------------------------------------------------------------------------------

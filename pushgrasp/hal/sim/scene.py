@@ -131,9 +131,11 @@ class Scene:
 
     # -- building --------------------------------------------------------------------------
     def reset(self, n_objects: int, rng: np.random.Generator | None = None,
-              shapes: Sequence[str] | None = None, resting: bool = False) -> None:
+              shapes: Sequence[str] | None = None, resting: bool = False,
+              border_share: float = 0.0, border_band: float = 0.03) -> None:
         """Drop ``n_objects`` random objects into the workspace and let them settle: training
-        blocks at uniform orientations, or ``shapes`` (``resting``: upright at a random yaw)."""
+        blocks at uniform orientations, or ``shapes`` (``resting``: upright at a random yaw);
+        ``border_share`` of them with their centre within ``border_band`` m of the edge."""
         n = int(n_objects)
         if n < 0:
             raise ValueError(f"n_objects must be >= 0, got {n_objects}")
@@ -142,6 +144,8 @@ class Scene:
         drop = {"shapes": tuple(shapes)} if shapes is not None else {}
         if resting:
             drop["resting"] = True
+        if border_share:
+            drop.update(border_share=float(border_share), border_band=float(border_band))
         specs = list(random_specs(n, rng, self._world.workspace, **drop)) if n else []
         for attempt in range(1, DROP_ATTEMPTS + 1):
             self._build(specs, drop=True, rng=rng)
@@ -303,7 +307,8 @@ class Scene:
         rest uniform over the drop area, drawn from ``rng``) the one that starts lowest wins.
         Low piles land gently: fewer objects bounce out of the workspace, they settle sooner.
         ``which``: indices of the objects to (re)drop, the others stay as they are (default:
-        all, in order)."""
+        all, in order). In the first drop (``which`` None) a spec marked ``keep_xy`` starts at
+        its own x, y, wherever that is (a border object); a re-drop searches as for any other."""
         w = self._world
         m, d = w.model, w.data
         mujoco.mj_kinematics(m, d)
@@ -311,6 +316,7 @@ class Scene:
         s = w.cfg.scene
         ws = w.workspace
         z_table = ws.z_table
+        first_drop = which is None
         if which is None:
             which = list(range(len(self.objects)))
         placed = [i for i, o in enumerate(self.objects) if i not in which and not o.removed]
@@ -323,9 +329,13 @@ class Scene:
             x_hi = max(ws.x_max - s.drop_margin - half[0], x_lo)
             y_lo = ws.y_min + s.drop_margin + half[1]
             y_hi = max(ws.y_max - s.drop_margin - half[1], y_lo)
-            candidates = [np.clip(centre, [x_lo, y_lo], [x_hi, y_hi])]
-            for _ in range(max(0, int(s.drop_candidates) - 1)):
-                candidates.append(np.array([rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)]))
+            if first_drop and getattr(o.spec, "keep_xy", False):
+                candidates = [centre]
+            else:
+                candidates = [np.clip(centre, [x_lo, y_lo], [x_hi, y_hi])]
+                for _ in range(max(0, int(s.drop_candidates) - 1)):
+                    candidates.append(np.array([rng.uniform(x_lo, x_hi),
+                                                rng.uniform(y_lo, y_hi)]))
             best = None
             for c in candidates:
                 lo = np.array([c[0] - half[0], c[1] - half[1]])
