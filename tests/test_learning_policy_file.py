@@ -138,3 +138,26 @@ def test_export_records_the_training_primitives_and_eval_names_what_it_changes(t
     assert primitives_unlike_training(str(out), given) == {"grasp_force": [40.0, 10.0]}
     assert primitives_unlike_training(str(out), dict(given, grasp_force=40.0)) == {}
 
+
+
+def test_export_of_a_fine_tuning_names_the_weights_it_started_from(trained, tmp_path):
+    """A run with ``trainer.init_weights`` (a fine-tuning) records that file and its SHA-256,
+    and the run's scenario, so a shipped fine-tuned policy says what it was built on."""
+    import shutil
+
+    from omegaconf import OmegaConf
+
+    run, _ = trained
+    start = tmp_path / "start.pt"
+    assert export.main([str(run), str(start)]) == 0
+    copy = tmp_path / "ft"
+    shutil.copytree(run, copy)
+    OmegaConf.save(OmegaConf.create({"seed": 0, "trainer": {"init_weights": str(start)},
+                                     "scenario": {"name": "train", "border_share": 0.3}}),
+                   copy / "config.yaml")
+    assert export.main([str(copy), str(tmp_path / "ft.pt")]) == 0
+    prov = json.loads((tmp_path / "ft.json").read_text())["provenance"]
+    assert prov["init_weights"] == str(start) and prov["init_weights_sha256"] == sha256(str(start))
+    assert prov["scenario_during_training"] == {"name": "train", "border_share": 0.3}
+    plain = json.loads((tmp_path / "start.json").read_text())["provenance"]
+    assert "init_weights" not in plain  # a run from random weights names none

@@ -43,6 +43,16 @@ def run_provenance(run_dir: str, window: int = 200) -> dict:
         out["seed"] = int(cfg.get("seed", 0))
         out["model"] = str(OmegaConf.select(cfg, "model.name"))
         out["ablation"] = str(OmegaConf.select(cfg, "ablation.name"))
+        init = OmegaConf.select(cfg, "trainer.init_weights")
+        if init:  # a fine-tuning: name the weights it started from, and their checksum
+            out["init_weights"] = str(init)
+            if os.path.isfile(str(init)):
+                from pushgrasp.learning.policy_file import sha256
+
+                out["init_weights_sha256"] = sha256(str(init))
+        scenario = OmegaConf.select(cfg, "scenario")
+        if scenario is not None:
+            out["scenario_during_training"] = OmegaConf.to_container(scenario, resolve=True)
         primitives = OmegaConf.select(cfg, "primitives")
         if primitives is not None:  # pushgrasp-eval notes an evaluation that differs
             out["primitives_during_training"] = OmegaConf.to_container(primitives, resolve=True)
