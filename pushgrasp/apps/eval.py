@@ -391,10 +391,21 @@ def _progress(cfg: DictConfig, total: int, name: str):
 
 
 def with_shipped_policy(cfg: DictConfig) -> DictConfig:
-    """``cfg`` with ``checkpoint`` set to the shipped policy when none was given."""
+    """``cfg`` with ``checkpoint`` set to the shipped policy when none was given, and to the
+    packaged file when it names a shipped policy (``compact_seed0_border``) rather than a path
+    that exists."""
+    from pushgrasp.learning.policy_file import shipped_policies, shipped_policy_path
+
     if cfg.checkpoint:
+        given = str(cfg.checkpoint)
+        name = given[:-3] if given.endswith(".pt") else given
+        shipped = shipped_policies()
+        if os.path.exists(given) or os.sep in given or name not in shipped:
+            return cfg
+        print(f"[eval] checkpoint={given}: the shipped policy {shipped[name]}")
+        cfg = cfg.copy()
+        cfg.checkpoint = shipped[name]
         return cfg
-    from pushgrasp.learning.policy_file import shipped_policy_path
 
     path = shipped_policy_path()
     if not os.path.isfile(path):

@@ -51,8 +51,12 @@ def checkpoint_file(path: str) -> str:
     if os.path.isdir(path):
         path = os.path.join(path, CHECKPOINT_NAME)
     if not os.path.isfile(path):
+        from pushgrasp.learning.policy_file import shipped_policies
+
         raise FileNotFoundError(f"checkpoint={path!r} does not exist: give a training "
-                                f"checkpoint file or a run directory holding {CHECKPOINT_NAME}")
+                                f"checkpoint file, a run directory holding {CHECKPOINT_NAME}, "
+                                f"a policy file, or the name of a shipped policy "
+                                f"({', '.join(sorted(shipped_policies()))})")
     return path
 
 

@@ -11,7 +11,8 @@ its replay buffer) becomes a policy file (under 1 MB for ``model=compact``) by
 :func:`export_policy`; ``pushgrasp-export`` is its command line.
 
 The shipped policy is ``pushgrasp/models/compact_seed0.pt`` (``models/`` at the top of the
-repository links there); ``pushgrasp-eval`` uses it when no ``checkpoint`` is given.
+repository links there); ``pushgrasp-eval`` uses it when no ``checkpoint`` is given, and takes
+any policy shipped beside it by name (``checkpoint=compact_seed0_border``).
 """
 
 from __future__ import annotations
@@ -53,6 +54,13 @@ def shipped_policy_path() -> str:
     """Path of the policy shipped inside the package (it may not exist in a source checkout
     that has not been given one)."""
     return str(resources.files("pushgrasp.models").joinpath(SHIPPED_NAME))
+
+
+def shipped_policies() -> dict[str, str]:
+    """Every policy file shipped inside the package: ``{name without .pt: path}``."""
+    root = resources.files("pushgrasp.models")
+    return {os.path.splitext(f.name)[0]: str(f) for f in root.iterdir()
+            if f.name.endswith(".pt") and f.is_file()}
 
 
 def export_policy(checkpoint: str, out: str, provenance: dict[str, Any] | None = None) -> dict:
