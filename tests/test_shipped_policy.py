@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 
+import pytest
 import torch
 from hydra import compose, initialize_config_module
 
@@ -14,13 +15,20 @@ from pushgrasp.apps.eval import run_eval
 from pushgrasp.learning.agent import Agent
 from pushgrasp.learning.config import AblationConfig, AgentConfig, ModelConfig
 from pushgrasp.learning.networks import PushGraspNet
-from pushgrasp.learning.policy_file import FORMAT, sha256, shipped_policy_path, sidecar
+from pushgrasp.learning.policy_file import (
+    FORMAT,
+    sha256,
+    shipped_policies,
+    shipped_policy_path,
+    sidecar,
+)
 
 register()
 
 
-def test_shipped_policy_is_weights_only_with_its_config_and_checksum():
-    path = shipped_policy_path()
+@pytest.mark.parametrize("name", ["compact_seed0", "compact_seed0_border"])
+def test_shipped_policy_is_weights_only_with_its_config_and_checksum(name):
+    path = shipped_policies()[name]
     assert os.path.isfile(path), f"no shipped policy at {path}"
     assert os.path.getsize(path) < 2_000_000  # small: weights only, no replay or optimiser
     raw = torch.load(path, weights_only=True)
@@ -41,17 +49,24 @@ def test_shipped_policy_is_weights_only_with_its_config_and_checksum():
     assert agent.model_cfg == model
 
 
-def test_eval_without_checkpoint_uses_the_shipped_policy_and_grasps_an_isolated_cube(tmp_path):
+@pytest.mark.parametrize("name", [None, "compact_seed0_border"])
+def test_eval_without_checkpoint_uses_the_shipped_policy_and_grasps_an_isolated_cube(tmp_path,
+                                                                                     name):
+    """The regression guard, for the default policy (no checkpoint given) and, by name, the
+    fine-tuned one with the options it is evaluated with."""
     case = tmp_path / "one_cube.txt"
     case.write_text("cube 0.9 0.3 0.2 -0.50 0.02 0.025 0 0 0.4\n")
     out = str(tmp_path / "eval")
+    chosen = ([] if name is None else
+              [f"checkpoint={name}", "primitives=landing_soft", "edge_first_pixels=10"])
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
         cfg = compose("eval", overrides=[
             "scenario=file", f"scenario.testcase={case}", "runs=2", "max_actions=3",
-            "qmap_pngs=0", f"output_dir={out}", "progress=false"])
+            "qmap_pngs=0", f"output_dir={out}", "progress=false", *chosen])
         paths = run_eval(cfg, out)
     report = json.load(open(paths["json"]))
-    assert report["meta"]["checkpoint"] == os.path.abspath(shipped_policy_path())
+    expected = shipped_policy_path() if name is None else shipped_policies()[name]
+    assert report["meta"]["checkpoint"] == os.path.abspath(expected)
     assert report["meta"]["model"] == "compact"  # the policy's own preset, not eval.yaml's
     rows = [json.loads(line) for line in open(paths["episodes"])]
     for run in {r["run"] for r in rows}:
@@ -90,12 +105,10 @@ def test_eval_takes_a_shipped_policy_by_name_and_a_bad_name_lists_them(tmp_path)
     """``checkpoint=compact_seed0`` (or with ``.pt``) is the packaged file, wherever the
     evaluation runs from; a path that exists is kept as given; an unknown name is refused with
     the shipped names."""
-    import pytest
     from omegaconf import OmegaConf
 
     from pushgrasp.apps.eval import with_shipped_policy
     from pushgrasp.apps.policy import checkpoint_file
-    from pushgrasp.learning.policy_file import shipped_policies
 
     shipped = shipped_policies()
     assert shipped["compact_seed0"] == shipped_policy_path()
