@@ -244,6 +244,13 @@ def test_init_weights_starts_a_new_run_from_a_policy_file_or_a_checkpoint(tmp_pa
         Trainer(other, cell())
     with pytest.raises(ValueError, match="init_weights.*not a file"):
         Trainer(config(tmp_path / "missing", init_weights=str(tmp_path / "nope.pt")), cell())
+    # a shipped policy is taken by name (here refused for its other model, so it was found);
+    # an unknown name lists the shipped ones
+    with pytest.raises(CheckpointError, match=r"init_weights=.*models.compact_seed0\.pt.*other "
+                                              "model"):
+        Trainer(config(tmp_path / "by_name", init_weights="compact_seed0"), cell())
+    with pytest.raises(ValueError, match="not a file.*shipped policy .*compact_seed0"):
+        Trainer(config(tmp_path / "no_name", init_weights="no_such_policy"), cell())
     # resuming a fine-tuned run needs its own checkpoint only, not the file it started from
     os.remove(policy)
     again = Trainer(config(tmp_path / "ft_p.pt", iterations=3, init_weights=policy, resume=True),

@@ -122,3 +122,37 @@ def test_eval_takes_a_shipped_policy_by_name_and_a_bad_name_lists_them(tmp_path)
     cfg = with_shipped_policy(OmegaConf.create({"checkpoint": "no_such_policy"}))
     with pytest.raises(FileNotFoundError, match="name of a shipped policy .*compact_seed0"):
         checkpoint_file(str(cfg.checkpoint))
+
+
+def test_a_fine_tuned_policy_report_counts_the_iterations_it_started_from(tmp_path):
+    """The report of ``compact_seed0_border`` says it was fine-tuned from the shipped weights
+    after their 3,000 iterations, 4,000 in all (its file alone says 1,000); a fine-tuned run's
+    checkpoint says so from its ``config.yaml``; a policy from random weights says nothing."""
+    from omegaconf import OmegaConf
+
+    from pushgrasp.apps.eval import checkpoint_iterations, fine_tuned_from
+    from pushgrasp.apps.report import markdown_report
+
+    border = shipped_policies()["compact_seed0_border"]
+    ft = fine_tuned_from(border)
+    assert ft == {"init_weights": "pushgrasp/models/compact_seed0.pt", "init_iterations": 3000}
+    text = markdown_report({}, {"training_iterations": checkpoint_iterations(border),
+                                "fine_tuned_from": ft})
+    assert ("- trained for: 1,000 training iterations, fine-tuned from "
+            "`pushgrasp/models/compact_seed0.pt` after its 3,000 (4,000 in all)") in text
+    assert fine_tuned_from(shipped_policy_path()) is None
+    plain = markdown_report({}, {"training_iterations": 3000, "fine_tuned_from": None})
+    assert "- trained for: 3,000 training iterations\n" in plain
+    run = tmp_path / "run"  # a training run's checkpoint: the init is read from its config
+    run.mkdir()
+    (run / "checkpoint.pt").write_bytes(b"")
+    OmegaConf.save(OmegaConf.create({"trainer": {"init_weights": "compact_seed0"}}),
+                   run / "config.yaml")
+    assert fine_tuned_from(str(run / "checkpoint.pt")) == {"init_weights": "compact_seed0",
+                                                           "init_iterations": 3000}
+    OmegaConf.save(OmegaConf.create({"trainer": {"init_weights": str(tmp_path / "gone.pt")}}),
+                   run / "config.yaml")
+    gone = fine_tuned_from(str(run / "checkpoint.pt"))
+    assert gone["init_iterations"] is None
+    assert "(its own iterations unknown)" in markdown_report(
+        {}, {"training_iterations": 5, "fine_tuned_from": gone})

@@ -328,6 +328,7 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
             pool.close()
     meta = {"checkpoint": os.path.abspath(str(cfg.checkpoint)),
             "training_iterations": checkpoint_iterations(str(cfg.checkpoint)),
+            "fine_tuned_from": fine_tuned_from(str(cfg.checkpoint)),
             "robot": robot_backend(cfg),
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
             "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
@@ -394,17 +395,16 @@ def with_shipped_policy(cfg: DictConfig) -> DictConfig:
     """``cfg`` with ``checkpoint`` set to the shipped policy when none was given, and to the
     packaged file when it names a shipped policy (``compact_seed0_border``) rather than a path
     that exists."""
-    from pushgrasp.learning.policy_file import shipped_policies, shipped_policy_path
+    from pushgrasp.learning.policy_file import shipped_or_path, shipped_policy_path
 
     if cfg.checkpoint:
         given = str(cfg.checkpoint)
-        name = given[:-3] if given.endswith(".pt") else given
-        shipped = shipped_policies()
-        if os.path.exists(given) or os.sep in given or name not in shipped:
+        path = shipped_or_path(given)
+        if path == given:
             return cfg
-        print(f"[eval] checkpoint={given}: the shipped policy {shipped[name]}")
+        print(f"[eval] checkpoint={given}: the shipped policy {path}")
         cfg = cfg.copy()
-        cfg.checkpoint = shipped[name]
+        cfg.checkpoint = path
         return cfg
 
     path = shipped_policy_path()
@@ -438,6 +438,34 @@ def checkpoint_iterations(path: str) -> int | None:
         if isinstance(value, int | float):
             return int(value)
     return None
+
+
+def fine_tuned_from(path: str) -> dict[str, Any] | None:
+    """What a fine-tuned checkpoint started from (``trainer.init_weights``, read from a policy
+    file's sidecar or the run's ``config.yaml``) and that file's own training iterations (None
+    where it is gone or does not say); None for a policy trained from random weights."""
+    from pushgrasp.learning.policy_file import shipped_or_path, sidecar
+
+    init = None
+    meta_path = sidecar(path)
+    if os.path.isfile(path) and os.path.isfile(meta_path):
+        try:
+            with open(meta_path) as f:
+                init = (json.load(f).get("provenance") or {}).get("init_weights")
+        except (OSError, ValueError, AttributeError):
+            init = None
+    if init is None:
+        run_cfg = find_run_config(path)
+        if run_cfg is not None:
+            init = OmegaConf.select(OmegaConf.load(run_cfg), "trainer.init_weights")
+    if not init:
+        return None
+    init = str(init)
+    found = shipped_or_path(init)
+    if not os.path.exists(found):  # a path relative to the repository: the packaged file's name
+        found = shipped_or_path(os.path.basename(init))
+    before = checkpoint_iterations(found) if os.path.exists(found) else None
+    return {"init_weights": init, "init_iterations": before}
 
 
 def merged_model_config(cfg: DictConfig) -> DictConfig:

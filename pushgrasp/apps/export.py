@@ -45,11 +45,12 @@ def run_provenance(run_dir: str, window: int = 200) -> dict:
         out["ablation"] = str(OmegaConf.select(cfg, "ablation.name"))
         init = OmegaConf.select(cfg, "trainer.init_weights")
         if init:  # a fine-tuning: name the weights it started from, and their checksum
-            out["init_weights"] = str(init)
-            if os.path.isfile(str(init)):
-                from pushgrasp.learning.policy_file import sha256
+            from pushgrasp.learning.policy_file import sha256, shipped_or_path
 
-                out["init_weights_sha256"] = sha256(str(init))
+            out["init_weights"] = str(init)
+            path = shipped_or_path(str(init))
+            if os.path.isfile(path):
+                out["init_weights_sha256"] = sha256(path)
         scenario = OmegaConf.select(cfg, "scenario")
         if scenario is not None:
             out["scenario_during_training"] = OmegaConf.to_container(scenario, resolve=True)

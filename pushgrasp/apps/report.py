@@ -110,6 +110,19 @@ def _interval(m: ScenarioMetrics) -> str:
     return f"{m.completion_low:.1f}-{m.completion_high:.1f} %"
 
 
+def _fine_tuning(meta: Mapping[str, Any], iterations: int | None) -> str:
+    """``, fine-tuned from X after its N (M in all)`` for a fine-tuned policy, else ``""``."""
+    ft = meta.get("fine_tuned_from")
+    if not ft:
+        return ""
+    before = ft.get("init_iterations")
+    text = f", fine-tuned from `{ft['init_weights']}`"
+    if before is None:
+        return text + " (its own iterations unknown)"
+    text += f" after its {int(before):,}"
+    return text + (f" ({int(before) + int(iterations):,} in all)" if iterations is not None else "")
+
+
 def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, Any],
                     max_failures: int = 10, max_actions: int | None = None) -> str:
     """The text of ``report.md``."""
@@ -121,7 +134,7 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
             if key == "training_iterations":
                 value = "unknown (the checkpoint does not say)" if value is None else \
                     f"{int(value):,} training iterations"
-                lines.append(f"- trained for: {value}")
+                lines.append(f"- trained for: {value}{_fine_tuning(meta, meta[key])}")
                 continue
             lines.append(f"- {key.replace('_', ' ')}: `{value}`")
     if "primitives_changed" in meta:

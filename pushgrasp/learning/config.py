@@ -249,8 +249,9 @@ class TrainerConfig:
     log_format: str = "jsonl"  # jsonl | csv
     checkpoint_every: int = 50  # K: iterations between checkpoints (and one on Ctrl-C / the end)
     resume: bool = False  # continue from run_dir/checkpoint.pt
-    # a new run starts from these weights (a policy file or a checkpoint.pt) instead of random
-    # ones: fine-tuning; replay, optimiser and schedules start afresh. None: random (the paper)
+    # a new run starts from these weights (a policy file, a checkpoint.pt, or the name of a
+    # shipped policy: compact_seed0) instead of random ones: fine-tuning; replay, optimiser and
+    # schedules start afresh. None: random (the paper)
     init_weights: str | None = None
     n_objects: int | None = None  # objects per scene reset (None: the workcell's default, 10)
     no_change_reset: int = 10  # reset after this many consecutive actions without change
@@ -269,11 +270,15 @@ class TrainerConfig:
         if self.actors < 0:
             raise ValueError(f"trainer.actors must be >= 0 (0: one process), got {self.actors}")
         # a resumed run takes its weights from its own checkpoint: the file may have moved since
-        if self.init_weights is not None and not self.resume and not os.path.isfile(
-                self.init_weights):
-            raise ValueError(f"trainer.init_weights={self.init_weights!r} is not a file; give a "
-                             "policy file (pushgrasp-export) or a run's checkpoint.pt, or null "
-                             "to start from random weights")
+        if self.init_weights is not None and not self.resume:
+            from pushgrasp.learning.policy_file import shipped_or_path, shipped_policies
+
+            if not os.path.isfile(shipped_or_path(str(self.init_weights))):
+                raise ValueError(f"trainer.init_weights={self.init_weights!r} is not a file; "
+                                 "give a policy file (pushgrasp-export), a run's checkpoint.pt, "
+                                 "the name of a shipped policy ("
+                                 f"{', '.join(sorted(shipped_policies()))}), or null to start "
+                                 "from random weights")
 
 
 @dataclass

@@ -12,7 +12,8 @@ its replay buffer) becomes a policy file (under 1 MB for ``model=compact``) by
 
 The shipped policy is ``pushgrasp/models/compact_seed0.pt`` (``models/`` at the top of the
 repository links there); ``pushgrasp-eval`` uses it when no ``checkpoint`` is given, and takes
-any policy shipped beside it by name (``checkpoint=compact_seed0_border``).
+any policy shipped beside it by name (``checkpoint=compact_seed0_border``), as
+``trainer.init_weights`` does (:func:`shipped_or_path`).
 """
 
 from __future__ import annotations
@@ -61,6 +62,16 @@ def shipped_policies() -> dict[str, str]:
     root = resources.files("pushgrasp.models")
     return {os.path.splitext(f.name)[0]: str(f) for f in root.iterdir()
             if f.name.endswith(".pt") and f.is_file()}
+
+
+def shipped_or_path(given: str) -> str:
+    """The packaged file when ``given`` names a shipped policy (``compact_seed0_border`` or
+    ``compact_seed0_border.pt``) rather than a path that exists; else ``given`` unchanged. A
+    path that exists, or one with a directory in it, always wins."""
+    name = given[:-3] if given.endswith(".pt") else given
+    if os.path.exists(given) or os.sep in given:
+        return given
+    return shipped_policies().get(name, given)
 
 
 def export_policy(checkpoint: str, out: str, provenance: dict[str, Any] | None = None) -> dict:

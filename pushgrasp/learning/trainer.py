@@ -59,7 +59,7 @@ from pushgrasp.atomic import atomic_file
 from pushgrasp.learning.agent import Agent, reward
 from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from pushgrasp.learning.config import LearningConfig
-from pushgrasp.learning.policy_file import is_policy_file, load_policy
+from pushgrasp.learning.policy_file import is_policy_file, load_policy, shipped_or_path
 from pushgrasp.learning.replay import ReplayBuffer
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
@@ -225,7 +225,7 @@ class Trainer:
             raise FileExistsError(f"{self.log.path} exists; set trainer.resume=true to continue "
                                   "that run, or choose a new trainer.run_dir")
         elif tc.init_weights:
-            self._init_weights(tc.init_weights)
+            self._init_weights(shipped_or_path(tc.init_weights))
 
     # -- checkpoints ------------------------------------------------------------------------
     def checkpoint(self) -> None:
