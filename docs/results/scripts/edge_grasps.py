@@ -8,7 +8,7 @@ for d in sys.argv[1:]:
     prev = {}
     for r in rows:
         key = r["run"]; po = r["pushed_out"] or 0
-        newly = po - prev.get(key, 0); prev[key] = po
+        newly = max(po - prev.get(key, 0), 0); prev[key] = po  # an object grasped back from outside lowers the count
         if r["primitive"] != "grasp":
             continue
         x, y = r["position"][:2]
