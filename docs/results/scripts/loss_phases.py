@@ -33,7 +33,10 @@ def execute(self, action, heightmaps):
 
     def move(*a, **k):
         r = arm_execute(*a, **k)
-        phases.append((next(names, "move"), snapshot()))
+        label = next(names, "move")
+        if label == "lift" and all(p != "close" for p, _ in phases):
+            label = "home"  # a blocked descent goes home without closing or lifting
+        phases.append((label, snapshot()))
         return r
 
     def close(*a, **k):
