@@ -444,7 +444,7 @@ def fine_tuned_from(path: str) -> dict[str, Any] | None:
     """What a fine-tuned checkpoint started from (``trainer.init_weights``, read from a policy
     file's sidecar or the run's ``config.yaml``) and that file's own training iterations (None
     where it is gone or does not say); None for a policy trained from random weights."""
-    from pushgrasp.learning.policy_file import shipped_or_path, sidecar
+    from pushgrasp.learning.policy_file import shipped_or_path, shipped_policies, sidecar
 
     init = None
     meta_path = sidecar(path)
@@ -462,8 +462,8 @@ def fine_tuned_from(path: str) -> dict[str, Any] | None:
         return None
     init = str(init)
     found = shipped_or_path(init)
-    if not os.path.exists(found):  # a path relative to the repository: the packaged file's name
-        found = shipped_or_path(os.path.basename(init))
+    if not os.path.exists(found):  # a path into a source checkout: the packaged file it names
+        found = shipped_policies().get(os.path.splitext(os.path.basename(init))[0], found)
     before = checkpoint_iterations(found) if os.path.exists(found) else None
     return {"init_weights": init, "init_iterations": before}
 
