@@ -136,3 +136,24 @@ def test_vpg_cases_get_vpgs_table_ii_layout():
     # completion (100 + 0) / 2; grasp success (100 + 100/12) / 2
     assert mean[1] == "50.0 %" and mean[2] == f"{(100 + 100 / 12) / 2:.1f} %"
     assert "Table 3." not in md  # the vpg rows are not mixed into the paper's tables
+
+
+def test_report_names_the_robot_settings_an_evaluation_changed():
+    """A changed simulation setting (``robot.gripper.closing_speed=0.15``) is named in the report
+    beside the backend, so the run can be reproduced; the shipped preset names none, on either
+    backend."""
+    from hydra import compose, initialize_config_module
+
+    from pushgrasp.apps.config import CONFIG_MODULE, register, robot_changed
+
+    register()
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        assert robot_changed(compose("eval")) == {}
+        assert robot_changed(compose("eval", overrides=["robot=real"])) == {}
+        slow = robot_changed(compose("eval", overrides=["robot.gripper.closing_speed=0.15",
+                                                        "robot.scene.out_margin=0.01"]))
+    assert slow == {"gripper.closing_speed": 0.15, "scene.out_margin": 0.01}
+    text = markdown_report({}, {"robot": "sim", "robot_changed": slow})
+    assert ("- robot: `sim` with `gripper.closing_speed=0.15`, `scene.out_margin=0.01` "
+            "(the rest `robot=sim`'s)") in text
+    assert "- robot: `sim`\n" in markdown_report({}, {"robot": "sim", "robot_changed": {}})

@@ -212,6 +212,31 @@ def register() -> None:
         cs.store(group="schema/robot", name=name, node=schema)
 
 
+def flat_keys(value: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested dict's leaves as ``{"dotted.path": value}``."""
+    if isinstance(value, dict):
+        out: dict[str, Any] = {}
+        for k, v in value.items():
+            out.update(flat_keys(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    return {prefix: value}
+
+
+def robot_changed(cfg: DictConfig) -> dict[str, Any]:
+    """The ``robot.*`` keys of a composed app config whose value differs from its backend's
+    shipped preset (``conf/robot/sim.yaml`` or ``real.yaml`` over its schema): what a report
+    must name beside the primitives for the run to be reproduced."""
+    from importlib import resources
+
+    backend = robot_backend(cfg)
+    text = resources.files(CONFIG_MODULE).joinpath("robot", f"{backend}.yaml").read_text()
+    preset = OmegaConf.merge(OmegaConf.structured(ROBOT_SCHEMAS[backend]),
+                             OmegaConf.create(text))
+    default = flat_keys(OmegaConf.to_container(preset, resolve=True, enum_to_str=True))
+    given = flat_keys(OmegaConf.to_container(cfg.robot, resolve=True, enum_to_str=True))
+    return {k: v for k, v in given.items() if default.get(k, object()) != v}
+
+
 def robot_backend(cfg: DictConfig) -> str:
     """``"sim"`` or ``"real"``: which robot schema the composed ``cfg.robot`` was merged into."""
     typ = OmegaConf.get_type(cfg, "robot")

@@ -58,6 +58,7 @@ from pushgrasp.apps.cli import exit_on_user_error, hydra_app
 from pushgrasp.apps.config import (
     register,
     robot_backend,
+    robot_changed,
     to_objects,
 )
 from pushgrasp.apps.policy import Decision, Policy, greedy_policy
@@ -329,7 +330,7 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
     meta = {"checkpoint": os.path.abspath(str(cfg.checkpoint)),
             "training_iterations": checkpoint_iterations(str(cfg.checkpoint)),
             "fine_tuned_from": fine_tuned_from(str(cfg.checkpoint)),
-            "robot": robot_backend(cfg),
+            "robot": robot_backend(cfg), "robot_changed": robot_changed(cfg),
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
             "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
             "primitives_changed": primitives_changed(primitives),

@@ -136,6 +136,10 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
                     f"{int(value):,} training iterations"
                 lines.append(f"- trained for: {value}{_fine_tuning(meta, meta[key])}")
                 continue
+            if key == "robot" and meta.get("robot_changed"):
+                changed = ", ".join(f"`{k}={v}`" for k, v in meta["robot_changed"].items())
+                lines.append(f"- robot: `{value}` with {changed} (the rest `robot={value}`'s)")
+                continue
             lines.append(f"- {key.replace('_', ' ')}: `{value}`")
     if "primitives_changed" in meta:
         changed = meta["primitives_changed"]

@@ -33,7 +33,7 @@ from collections import deque
 from omegaconf import DictConfig, OmegaConf
 
 from pushgrasp.apps.cli import hydra_app
-from pushgrasp.apps.config import register, to_objects
+from pushgrasp.apps.config import flat_keys, register, to_objects
 from pushgrasp.apps.report import write_text
 
 register()
@@ -135,23 +135,14 @@ def _saved_run_config(run_dir: str) -> DictConfig | None:
                          f"({' '.join(str(exc).split())})") from None
 
 
-def _flat(value, prefix: str) -> dict[str, object]:
-    if isinstance(value, dict):
-        out: dict[str, object] = {}
-        for k, v in value.items():
-            out.update(_flat(v, f"{prefix}.{k}" if prefix else str(k)))
-        return out
-    return {prefix: value}
-
-
 def _leaves(cfg: DictConfig, key: str) -> dict[str, object]:
     """Resolved leaf values under ``key`` (dotted paths), leaving out interpolated ones: a value
     derived from another key (``trainer.iterations: ${iterations}``) is checked at its source."""
     node = OmegaConf.select(cfg, key, default=None)
     if not OmegaConf.is_config(node):
         return {key: node.name if hasattr(node, "name") and not isinstance(node, str) else node}
-    raw = _flat(OmegaConf.to_container(node, resolve=False, enum_to_str=True), key)
-    resolved = _flat(OmegaConf.to_container(node, resolve=True, enum_to_str=True), key)
+    raw = flat_keys(OmegaConf.to_container(node, resolve=False, enum_to_str=True), key)
+    resolved = flat_keys(OmegaConf.to_container(node, resolve=True, enum_to_str=True), key)
     return {p: v for p, v in resolved.items()
             if not (isinstance(raw.get(p), str) and str(raw[p]).startswith("${"))}
 
