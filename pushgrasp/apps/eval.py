@@ -96,10 +96,10 @@ def primitives_changed(given: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in given.items() if default.get(k, object()) != v}
 
 
-def training_primitives(checkpoint: str) -> dict[str, Any] | None:
-    """The primitives a checkpoint was trained with, where recorded: a policy file's sidecar
-    (``provenance.primitives_during_training``, written by ``pushgrasp-export``) or the training
-    run's ``config.yaml``; None where neither says."""
+def recorded_training(checkpoint: str, provenance_key: str, config_key: str) -> Any:
+    """What a checkpoint's training recorded: a policy file's sidecar ``provenance`` entry
+    (written by ``pushgrasp-export``), or for a training checkpoint its run's ``config.yaml``
+    key (resolved to plain values); None where neither says."""
     from pushgrasp.learning.policy_file import is_policy_file, sidecar
 
     if os.path.isfile(checkpoint) and is_policy_file(checkpoint):
@@ -107,10 +107,16 @@ def training_primitives(checkpoint: str) -> dict[str, Any] | None:
         if not os.path.isfile(meta):
             return None
         with open(meta) as f:
-            return json.load(f).get("provenance", {}).get("primitives_during_training")
+            return json.load(f).get("provenance", {}).get(provenance_key)
     run_cfg = find_run_config(checkpoint)
-    primitives = OmegaConf.select(OmegaConf.load(run_cfg), "primitives") if run_cfg else None
-    return OmegaConf.to_container(primitives, resolve=True) if primitives is not None else None
+    value = OmegaConf.select(OmegaConf.load(run_cfg), config_key) if run_cfg else None
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def training_primitives(checkpoint: str) -> dict[str, Any] | None:
+    """The primitives a checkpoint was trained with, where recorded (``recorded_training``:
+    ``provenance.primitives_during_training`` or the run's ``primitives``)."""
+    return recorded_training(checkpoint, "primitives_during_training", "primitives")
 
 
 def primitives_unlike_training(checkpoint: str, given: dict[str, Any]) -> dict[str, list]:
@@ -442,23 +448,12 @@ def checkpoint_iterations(path: str) -> int | None:
 
 
 def fine_tuned_from(path: str) -> dict[str, Any] | None:
-    """What a fine-tuned checkpoint started from (``trainer.init_weights``, read from a policy
-    file's sidecar or the run's ``config.yaml``) and that file's own training iterations (None
-    where it is gone or does not say); None for a policy trained from random weights."""
-    from pushgrasp.learning.policy_file import shipped_or_path, shipped_policies, sidecar
+    """What a fine-tuned checkpoint started from (``trainer.init_weights``, as
+    ``recorded_training`` finds it) and that file's own training iterations (None where it is
+    gone or does not say); None for a policy trained from random weights."""
+    from pushgrasp.learning.policy_file import shipped_or_path, shipped_policies
 
-    init = None
-    meta_path = sidecar(path)
-    if os.path.isfile(path) and os.path.isfile(meta_path):
-        try:
-            with open(meta_path) as f:
-                init = (json.load(f).get("provenance") or {}).get("init_weights")
-        except (OSError, ValueError, AttributeError):
-            init = None
-    if init is None:
-        run_cfg = find_run_config(path)
-        if run_cfg is not None:
-            init = OmegaConf.select(OmegaConf.load(run_cfg), "trainer.init_weights")
+    init = recorded_training(path, "init_weights", "trainer.init_weights")
     if not init:
         return None
     init = str(init)
