@@ -3,10 +3,14 @@
 The learner thinks in heightmap pixels and rotation indices; the workcell turns an
 :class:`Action` into a base-frame target and calls the motion primitives of ``control``:
 
-* ``x, y`` = centre of the pixel (``Workspace.pixel_to_xy``); ``theta = rotation * 2 pi / 36``,
-  the gripper's closing direction for a grasp and the push direction for a push. Direction
-  ``(cos theta, sin theta)`` in the base frame is ``(d col, d row)`` on the heightmap, since
-  columns follow x and rows follow y.
+* the heightmaps cover the workcell's ``view``: the workspace, grown by ``view_margin_pixels``
+  (default 0) on every side, so that an object lying across the border is seen whole; control
+  refuses targets outside the workspace itself, and the agent masks the margin
+  (``Agent.set_view``).
+* ``x, y`` = centre of the pixel (``Workspace.pixel_to_xy`` of the view); ``theta = rotation *
+  2 pi / 36``, the gripper's closing direction for a grasp and the push direction for a push.
+  Direction ``(cos theta, sin theta)`` in the base frame is ``(d col, d row)`` on the heightmap,
+  since columns follow x and rows follow y.
 * grasp ``z`` = table + the surface height at the pixel; the primitive descends its grasp depth
   (paper: 3 cm) below it.
 * push ``z`` = table + the highest point in a window of the fingers' footprint around the pixel
@@ -102,8 +106,17 @@ class WorkcellConfig:
     push_height_margin: float = 0.0  # m added to the highest point under the footprint
     empty_height: float = 0.02  # m; a pixel above this holds an object (real robot)
     empty_pixels: int = 300  # fewer such pixels: the workspace is empty (real robot)
+    # the heightmap covers the workspace and this many pixels past each of its sides (its
+    # ``view``), so an object lying across the border is seen whole; actions stay inside the
+    # workspace. 0: the heightmap is the workspace (the paper, VPG)
+    view_margin_pixels: int = 0
 
     def __post_init__(self) -> None:
+        v = self.view_margin_pixels
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 64:
+            raise ValueError(f"workcell.view_margin_pixels must be a whole number of heightmap "
+                             f"pixels in [0, 64] (how far the heightmap reaches past the "
+                             f"workspace; 0: not at all), got {v!r}")
         if self.push_finger_width < 0:
             raise ValueError(f"workcell.push_finger_width must be >= 0 m, got "
                              f"{self.push_finger_width}")
@@ -139,6 +152,17 @@ def _refusal_types() -> tuple[type[BaseException], ...]:
     except ImportError:  # kinematics not installed in a stripped-down test environment
         pass
     return tuple(types)
+
+
+def view_geometry(cell: Any, default_size: int = 224) -> tuple[int, int]:
+    """``(side, margin)`` of the square heightmaps a workcell observes: the side of its ``view``
+    in pixels and its ``view_margin_pixels``; ``(default_size, 0)`` for a stand-in without a
+    workspace (a test double)."""
+    view = getattr(cell, "view", None) or getattr(cell, "workspace", None)
+    if view is None:
+        return int(default_size), 0
+    margin = getattr(getattr(cell, "cfg", None), "view_margin_pixels", 0)
+    return int(view.shape[0]), int(margin)
 
 
 @dataclass(frozen=True)
@@ -196,6 +220,8 @@ class Workcell:
         self.workspace = workspace
         self.primitive_cfg = primitive_cfg
         self.cfg = cfg or WorkcellConfig()
+        # what the heightmaps cover: the workspace and the view margin around it
+        self.view = workspace.grown(self.cfg.view_margin_pixels)
         self.scene = scene
         self.testcase = list(testcase) if testcase is not None else None
         if n_objects < 1:
@@ -244,13 +270,13 @@ class Workcell:
 
     def observe(self) -> Heightmaps:
         """Capture one RGB-D frame and project it into colour and height heightmaps."""
-        self._last = self._heightmap_fn(self.camera.read(), self.workspace)
+        self._last = self._heightmap_fn(self.camera.read(), self.view)
         return self._last
 
     def target(self, action: Action, heightmaps: Heightmaps) -> tuple[float, float, float, float]:
         """Base-frame ``(x, y, z, theta)`` for ``action`` on ``heightmaps`` (see module doc)."""
         self._check(action, heightmaps)
-        x, y = self.workspace.pixel_to_xy(action.row, action.col)
+        x, y = self.view.pixel_to_xy(action.row, action.col)
         height = np.asarray(heightmaps.height)
         if action.primitive == "grasp":
             h = float(height[action.row, action.col])
@@ -324,7 +350,10 @@ class Workcell:
             return RESET_EMPTY if left == 0 else None
         if self._last is None:
             return None
-        occupied = int(np.count_nonzero(np.asarray(self._last.height) > self.cfg.empty_height))
+        m = self.cfg.view_margin_pixels  # objects in the view margin lie outside the workspace
+        inside = np.asarray(self._last.height)[m:, m:]
+        inside = inside[:inside.shape[0] - m, :inside.shape[1] - m]
+        occupied = int(np.count_nonzero(inside > self.cfg.empty_height))
         return RESET_EMPTY if occupied < self.cfg.empty_pixels else None
 
     def reset(self, n_objects: int | None = None) -> None:
@@ -384,7 +413,7 @@ class Workcell:
         cfg = as_config(given)
         width = fit_grasp_opening(np.asarray(heightmaps.height), action.row, action.col,
                                   action.theta, grasp_tip_height(cfg, z - self.workspace.z_table),
-                                  self.workspace, grasp_full_opening(cfg, self.gripper.max_width),
+                                  self.view, grasp_full_opening(cfg, self.gripper.max_width),
                                   cfg.grasp_clearance, cfg.finger_thickness, cfg.finger_width)
         return replace(cfg, grasp_width=width)
 
@@ -399,7 +428,7 @@ class Workcell:
             return None
 
         return GraspLanding(mode, as_config(self.primitive_cfg), float(self.gripper.max_width),
-                            self.workspace)
+                            self.view)
 
     def landing_check(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """With ``primitives.grasp_landing: clear``: ``(rotation, row, col) -> bool``, whether

@@ -11,7 +11,7 @@ cases written for VPG land in the same place.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,6 +55,15 @@ class Workspace:
         """True if (x, y) lies inside the box shrunk by ``margin`` metres on every side."""
         return (self.x_min + margin <= x <= self.x_max - margin
                 and self.y_min + margin <= y <= self.y_max - margin)
+
+    def grown(self, pixels: int) -> Workspace:
+        """The same box grown by ``pixels`` heightmap pixels on every side (``pixels >= 0``): the
+        area a heightmap with a view margin covers (``workcell.view_margin_pixels``)."""
+        if isinstance(pixels, bool) or int(pixels) != pixels or pixels < 0:
+            raise ValueError(f"a workspace grows by a whole number of pixels >= 0, got {pixels!r}")
+        d = int(pixels) * self.resolution
+        return replace(self, x_min=self.x_min - d, x_max=self.x_max + d, y_min=self.y_min - d,
+                       y_max=self.y_max + d)
 
     @property
     def center(self) -> tuple[float, float]:

@@ -157,3 +157,21 @@ def test_report_names_the_robot_settings_an_evaluation_changed():
     assert ("- robot: `sim` with `gripper.closing_speed=0.15`, `scene.out_margin=0.01` "
             "(the rest `robot=sim`'s)") in text
     assert "- robot: `sim`\n" in markdown_report({}, {"robot": "sim", "robot_changed": {}})
+
+
+def test_report_names_the_selection_rule_and_workcell_settings_an_evaluation_set():
+    """``edge_first_pixels=10`` and ``workcell.view_margin_pixels=12`` given to an evaluation are
+    named in its report ("also set"); the defaults name nothing."""
+    from hydra import compose, initialize_config_module
+
+    from pushgrasp.apps.config import CONFIG_MODULE, evaluation_settings_changed, register
+
+    register()
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        assert evaluation_settings_changed(compose("eval")) == {}
+        given = evaluation_settings_changed(compose("eval", overrides=[
+            "edge_first_pixels=10", "workcell.view_margin_pixels=12"]))
+    assert given == {"edge_first_pixels": 10, "workcell.view_margin_pixels": 12}
+    text = markdown_report({}, {"settings_changed": given})
+    assert "- also set: `edge_first_pixels=10`, `workcell.view_margin_pixels=12`" in text
+    assert "also set" not in markdown_report({}, {"settings_changed": {}})

@@ -389,6 +389,48 @@ def test_edge_first_takes_a_grasp_on_a_border_object_within_the_bonus_and_keeps_
     assert on.next_values(color, height)[0] == pytest.approx(0.2)
 
 
+def test_a_view_margin_keeps_every_action_inside_the_workspace_with_the_same_weights():
+    """Agent.set_view (workcell.view_margin_pixels): the networks take the larger heightmap with
+    unchanged weights; the greedy action, its labels' future term, uniform exploration and
+    edge_first never act in the margin, and edge_first's band is counted from the workspace's
+    border, not the heightmap's."""
+    m, big = 8, SIZE + 2 * 8
+    a = make_agent(AgentConfig(edge_first_pixels=3, edge_first_bonus=float("inf")))
+    weights = {k: v.clone() for k, v in a.online.state_dict().items()}
+    a.set_view(big, m)
+    assert a.size == big and a.view_margin == m
+    assert all(torch.equal(weights[k], v) for k, v in a.online.state_dict().items())
+    color, height = np.zeros((big, big, 3), np.uint8), np.zeros((big, big), np.float32)
+    assert a.q_maps(color, height)["grasp"].shape == (36, big, big)
+    for r, c in ((3, 40), (m + 2, 40), (40, 40)):  # in the margin, at the border, mid-table
+        height[r - 1:r + 2, c - 1:c + 2] = 0.03
+    g = torch.full((36, big, big), -1.0)
+    g[:, :m] = 9.0  # the margin has the best Q everywhere: never chosen
+    g[:, :, -m:] = 9.0
+    g[3, 40, 40], g[5, m + 2, 40] = 1.0, 0.8
+    maps = {"push": torch.full((36, big, big), 0.1), "grasp": g}
+    for mask in ("none", "objects"):
+        a.cfg.action_mask = mask
+        masks = a.action_masks(height)
+        best = a.greedy(maps, masks)
+        assert (best.row, best.col, best.q_value) == (40, 40, 1.0)
+        edge = a.edge_first(best, g, height, masks, None)
+        assert (edge.row, edge.col) == (m + 2, 40)  # 2 px inside the workspace's border
+    a.cfg.edge_first_pixels = 1  # the object's pixels (rows m + 1 to m + 3) lie outside a band
+    assert (a.edge_first(best, g, height, masks, None).row, best.row) == (40, 40)
+    constant(a.target, 0.1, 9.0)  # uniform target maps: the future term from inside is 9 too,
+    assert a.next_values(color, height)[0] == pytest.approx(9.0)  # and nothing is refused
+    u = make_agent(AgentConfig(epsilon_start=1.0, epsilon_end=1.0, exploration="uniform"))
+    u.set_view(big, m)
+    rng = np.random.default_rng(0)
+    picks = [u.select(color, height, 0, rng, maps=maps).action for _ in range(200)]
+    assert all(m <= p.row < big - m and m <= p.col < big - m for p in picks)
+    assert min(p.row for p in picks) < m + 4 and max(p.col for p in picks) > big - m - 5
+    for size, margin in ((big, -1), (big, 2.5), (big, big // 2), (big + 2, m)):
+        with pytest.raises(ValueError, match="margin|divisible"):
+            make_agent().set_view(size, margin)
+
+
 @pytest.mark.parametrize("field,value", [("edge_first_pixels", -1), ("edge_first_pixels", 2.5),
                                          ("edge_first_bonus", -0.1),
                                          ("edge_first_bonus", float("nan"))])

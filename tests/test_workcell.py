@@ -19,6 +19,7 @@ from pushgrasp.workcell import (
     Action,
     Workcell,
     WorkcellConfig,
+    view_geometry,
 )
 from pushgrasp.workspace import Workspace
 
@@ -215,6 +216,38 @@ def test_real_robot_hardware_error_propagates_and_empty_from_heightmap():
     cell._manual_reset = asked.append
     cell.reset(7)
     assert len(asked) == 1 and "7 objects" in asked[0]
+
+
+def test_a_view_margin_widens_the_heightmap_and_keeps_targets_and_refusals_in_the_workspace():
+    """workcell.view_margin_pixels: the heightmaps cover the workspace grown by that many pixels
+    on every side (``view``); a pixel's target is the centre of that pixel of the view, the
+    primitives still get the workspace itself (which refuses targets outside it), and the real
+    robot's empty check counts only pixels inside the workspace."""
+    m = 12
+    cell, calls = make_cell(view_margin_pixels=m)
+    assert cell.view.shape == (224 + 2 * m, 224 + 2 * m) and cell.workspace == Workspace()
+    assert view_geometry(cell) == (248, m) and view_geometry(make_cell()[0]) == (224, 0)
+    seen = []
+    cell._heightmap_fn = lambda frame, w: seen.append(w) or hm(np.zeros(w.shape, np.float32))
+    assert cell.observe().height.shape == (248, 248) and seen == [cell.view]
+    height = np.zeros((248, 248), np.float32)
+    cell.execute(Action("grasp", 0, m, m + 50, 0.8), hm(height))
+    # view pixel (m, m + 50) is workspace pixel (0, 50)
+    assert calls[0][1:3] == (pytest.approx(-0.724 + 50.5 * 0.002), pytest.approx(-0.224 + 0.001))
+    used = []
+    cell._grasp_fn = lambda arm, g, x, y, z, th, workspace, pcfg: used.append(workspace) or True
+    cell.execute(Action("grasp", 0, m, m, 0.8), hm(height))
+    assert used == [Workspace()]
+    height[:m, :] = 0.05  # 248 * 12 pixels of objects, all in the margin outside the workspace
+    cell._heightmap_fn = lambda frame, w: hm(height)
+    cell.observe()
+    assert cell.needs_reset() == RESET_EMPTY
+    height[m:m + 20, m:m + 20] = 0.05  # 400 inside
+    cell.observe()
+    assert cell.needs_reset() is None
+    for bad in (-1, 2.5, True, 65):
+        with pytest.raises(ValueError, match="view_margin_pixels"):
+            WorkcellConfig(view_margin_pixels=bad)
 
 
 def test_testcase_reset_reloads_the_case():

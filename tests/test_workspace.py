@@ -41,3 +41,18 @@ def test_contains_with_margin():
 def test_bad_workspace_names_the_field(kwargs, word):
     with pytest.raises(ValueError, match=word):
         Workspace(**kwargs)
+
+
+def test_grown_adds_whole_pixels_on_every_side_on_the_same_grid():
+    """Workspace.grown (a heightmap's view margin): pixel (r + m, c + m) of the grown box is
+    pixel (r, c) of the workspace, and the box keeps its table, ceiling and resolution."""
+    ws = Workspace()
+    big = ws.grown(12)
+    assert big.shape == (248, 248) and ws.grown(0) == ws
+    assert (big.z_table, big.z_max, big.resolution) == (ws.z_table, ws.z_max, ws.resolution)
+    for r, c in ((0, 0), (100, 7), (223, 223)):
+        assert big.pixel_to_xy(r + 12, c + 12) == pytest.approx(ws.pixel_to_xy(r, c))
+    assert big.contains(ws.x_min - 0.02, ws.y_max + 0.02)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="whole number of pixels"):
+            ws.grown(bad)

@@ -237,6 +237,18 @@ def robot_changed(cfg: DictConfig) -> dict[str, Any]:
     return {k: v for k, v in given.items() if default.get(k, object()) != v}
 
 
+def evaluation_settings_changed(cfg: DictConfig) -> dict[str, Any]:
+    """The selection rule an evaluation gives (``edge_first_pixels`` / ``edge_first_bonus``, not
+    null) and its ``workcell.*`` keys that differ from the defaults: what a report must name,
+    beside the robot and the primitives, for the run to be reproduced."""
+    out = {k: cfg.get(k) for k in ("edge_first_pixels", "edge_first_bonus")
+           if cfg.get(k) is not None}
+    default = flat_keys(OmegaConf.to_container(OmegaConf.structured(WorkcellConfig)))
+    given = flat_keys(OmegaConf.to_container(cfg.workcell, resolve=True))
+    out.update({f"workcell.{k}": v for k, v in given.items() if default.get(k, object()) != v})
+    return out
+
+
 def robot_backend(cfg: DictConfig) -> str:
     """``"sim"`` or ``"real"``: which robot schema the composed ``cfg.robot`` was merged into."""
     typ = OmegaConf.get_type(cfg, "robot")

@@ -56,6 +56,7 @@ from pushgrasp.apps.build import (
 )
 from pushgrasp.apps.cli import exit_on_user_error, hydra_app
 from pushgrasp.apps.config import (
+    evaluation_settings_changed,
     register,
     robot_backend,
     robot_changed,
@@ -70,7 +71,7 @@ from pushgrasp.apps.report import (
     write_report,
 )
 from pushgrasp.learning.metrics import Step, end_of_run, scenario_metrics, summarize_run
-from pushgrasp.workcell import Workcell
+from pushgrasp.workcell import Workcell, view_geometry
 
 register()
 
@@ -159,7 +160,8 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
     # a workcell that cannot tell pushed-out objects apart (the real robot) reports None
     pushed_out = getattr(workcell, "objects_pushed_out", lambda: None)
     agent = getattr(policy, "agent", None)
-    if agent is not None:  # primitives.grasp_landing other than any: the finger check
+    if agent is not None:  # the heightmaps' extent, and the finger check of grasp_landing
+        agent.set_view(*view_geometry(workcell))
         agent.landing_check = getattr(workcell, "landing_check", None)
     hm = workcell.observe()
     rows: list[dict] = []
@@ -340,6 +342,7 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
             "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
             "primitives_changed": primitives_changed(primitives),
+            "settings_changed": evaluation_settings_changed(cfg),
             "primitives_unlike_training": unlike, "primitives": primitives,
             "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "episode_log": "episodes.jsonl", "qmaps": [os.path.relpath(p, out_dir) for p in images]}

@@ -146,6 +146,9 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
         lines.append("- primitives: " + (", ".join(f"`{k}={v}`" for k, v in changed.items())
                                          + " (the rest the defaults)" if changed
                                          else "the defaults (the paper's)"))
+    if meta.get("settings_changed"):
+        lines.append("- also set: " + ", ".join(f"`{k}={v}`"
+                                               for k, v in meta["settings_changed"].items()))
     lines.append("")
     for fam, title in FAMILIES:
         names = [n for n in metrics if family(n) == fam]

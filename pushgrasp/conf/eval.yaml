@@ -42,6 +42,9 @@ workcell:
   push_height_margin: 0.0
   empty_height: 0.02
   empty_pixels: 300
+  # the heightmap reaches this many pixels (2 mm each) past every side of the workspace, so an
+  # object lying across the border is seen whole; actions stay inside (0: the paper's view)
+  view_margin_pixels: 0
 
 hydra:
   run:

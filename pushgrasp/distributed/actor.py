@@ -32,6 +32,7 @@ from pushgrasp.learning.config import LearningConfig
 from pushgrasp.learning.trainer import act
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
+from pushgrasp.workcell import view_geometry
 
 
 @dataclass
@@ -77,12 +78,13 @@ class ExperienceActor:
         seed = int(seq.generate_state(1)[0])
         self.workcell = workcell_factory(seed)
         self.workcell.connect()
-        size = self.workcell.workspace.shape[0]
+        size, margin = view_geometry(self.workcell)
         agent_cfg = cfg.agent if epsilon is None else dataclasses.replace(
             cfg.agent, epsilon_start=epsilon, epsilon_end=epsilon, epsilon_decay=1.0)
         model = dataclasses.replace(cfg.model, device="cpu")
         self.agent = Agent(model, agent_cfg, cfg.ablation, normalization, heightmap_size=size,
                            seed=cfg.trainer.seed)
+        self.agent.set_view(size, margin)
         self.agent.landing_check = getattr(self.workcell, "landing_check", None)  # as the trainer
         self.change_cfg = change or ChangeConfig()
         self.rng = np.random.default_rng(seed)
@@ -91,8 +93,9 @@ class ExperienceActor:
         self.state: Any = None
         self.no_change_streak = 0
 
-    def heightmap_size(self) -> int:
-        return int(self.workcell.workspace.shape[0])
+    def view_geometry(self) -> tuple[int, int]:
+        """(heightmap side, view margin) in pixels (``workcell.view_geometry``)."""
+        return view_geometry(self.workcell)
 
     def landing_rule(self) -> Any:
         """The workcell's picklable landing check (``Workcell.landing_rule``), None if it has

@@ -50,6 +50,7 @@ from pushgrasp.learning.config import LearningConfig
 from pushgrasp.learning.trainer import LOG_FIELDS, Trainer
 from pushgrasp.perception.change import ChangeConfig
 from pushgrasp.perception.normalize import NormalizationConfig
+from pushgrasp.workcell import WorkcellConfig
 
 APEX_LOG_FIELDS = LOG_FIELDS + ("actor", "weights_version", "updates", "seconds_actor",
                                  "seconds_learner")
@@ -64,8 +65,9 @@ class _LearnerSide:
     """The learner has no workcell: the scene lives in the actors. ``Trainer.step`` resets and
     observes it between iterations, which here does nothing."""
 
-    def __init__(self, size: int) -> None:
-        self.workspace = _Shape((size, size))
+    def __init__(self, size: int, margin: int) -> None:
+        self.workspace = self.view = _Shape((size, size))
+        self.cfg = WorkcellConfig(view_margin_pixels=margin)
 
     def reset(self, n_objects: int | None = None) -> None:
         pass
@@ -115,8 +117,9 @@ class ApeXTrainer(Trainer):
                 apex_epsilon(slot, n) if self.lcfg.actor_epsilon == "apex" else None)
             self._generation = [0] * n
             self._handles = [self._make(i, 0) for i in range(n)]
-            size = int(ray.get(self._handles[0].heightmap_size.remote()))
-            super().__init__(cfg, _LearnerSide(size), normalization, change, callback=callback)
+            size, margin = ray.get(self._handles[0].view_geometry.remote())
+            super().__init__(cfg, _LearnerSide(int(size), int(margin)), normalization, change,
+                             callback=callback)
             # primitives.grasp_landing: relabelled futures range over the grasps actors select
             self.agent.landing_check = ray.get(self._handles[0].landing_rule.remote())
         except BaseException:

@@ -130,6 +130,9 @@ class Agent:
             raise ValueError("the Q-networks need normalize.mode=fixed (constant statistics); "
                              f"got {self.norm.mode!r}")
         self.size = heightmap_size
+        # pixels along each side of the heightmap that lie outside the workspace, where no action
+        # goes (``workcell.view_margin_pixels``; :meth:`set_view`)
+        self.view_margin = 0
         # set by the apps from the workcell (``Workcell.landing_check``; None: the best Q grasp)
         self.landing_check: Callable[[np.ndarray], Callable[[int, int, int], bool] | None] | \
             None = None
@@ -176,6 +179,28 @@ class Agent:
         d = torch.from_numpy(normalize_depth(height, self.norm))[:, None]
         return torch.cat([c, d], 1).to(self.device)
 
+    def set_view(self, heightmap_size: int, margin: int) -> None:
+        """Take ``heightmap_size`` heightmaps whose outer ``margin`` pixels on every side lie
+        outside the workspace (a workcell's ``view``, ``workcell.view_margin_pixels``): the
+        networks see there, no action goes there. The weights are unchanged (fully convolutional
+        networks); ``margin=0`` with the workspace's own size is the plain view."""
+        if isinstance(margin, bool) or int(margin) != margin or margin < 0:
+            raise ValueError(f"view margin must be a whole number of pixels >= 0, got {margin!r}")
+        if not 2 * int(margin) < int(heightmap_size):
+            raise ValueError(f"a view margin of {margin} px leaves no workspace in a "
+                             f"{heightmap_size} px heightmap")
+        if int(heightmap_size) != self.size:
+            for net in (self.online, self.target):
+                net.set_heightmap_size(int(heightmap_size))
+            self.size = int(heightmap_size)
+        self.view_margin = int(margin)
+
+    def _inside(self) -> torch.Tensor:
+        """(H, W) bool: the heightmap pixels inside the workspace (all but the view margin)."""
+        m, inside = self.view_margin, torch.zeros(self.size, self.size, dtype=torch.bool)
+        inside[m:self.size - m, m:self.size - m] = True
+        return inside.to(self.device)
+
     def describe(self) -> str:
         """Where the networks run and in which precision and layout (printed at start-up)."""
         return describe(self.device, self.amp_dtype, self.channels_last)
@@ -208,17 +233,19 @@ class Agent:
 
         A pixel is allowed when an object pixel (height above ``mask_height``) lies within
         ``grasp_mask_pixels`` (grasp) or ``push_mask_pixels`` (push) of it, in the Chebyshev
-        metric. An empty table allows every pixel (nothing to avoid).
+        metric. An empty table allows every pixel (nothing to avoid). With a view margin
+        (:meth:`set_view`) only pixels inside the workspace are allowed, whatever the mode.
         """
+        inside = self._inside() if self.view_margin else None
         if self.cfg.action_mask == "none":
-            return None
+            return None if inside is None else {"push": inside, "grasp": inside}
         occ = torch.from_numpy(np.asarray(height) > self.cfg.mask_height).float()[None, None]
         if not bool(occ.any()):
-            return None
+            return None if inside is None else {"push": inside, "grasp": inside}
         out = {}
         for p, r in (("push", self.cfg.push_mask_pixels), ("grasp", self.cfg.grasp_mask_pixels)):
-            out[p] = (F.max_pool2d(occ, 2 * r + 1, stride=1, padding=r)[0, 0] > 0).to(
-                self.device)
+            m = (F.max_pool2d(occ, 2 * r + 1, stride=1, padding=r)[0, 0] > 0).to(self.device)
+            out[p] = m if inside is None else m & inside
         return out
 
     def greedy(self, maps: dict[str, torch.Tensor],
@@ -269,16 +296,19 @@ class Agent:
                    masks: dict[str, torch.Tensor] | None,
                    landing: Callable[[int, int, int], bool] | None) -> Action:
         """``edge_first_pixels`` (an option; selection only): the best grasp centred on an object
-        (a pixel of ``height`` above ``mask_height``) within that many pixels of the heightmap's
-        border, among those ``masks`` and ``landing`` allow, replaces the greedy action ``best``
-        when its Q is at most ``edge_first_bonus`` below ``best``'s. Objects at the workspace
-        edge are then cleared first, before a grasp next to them can knock them over it. The
-        labels (:meth:`next_values`, :meth:`bootstrap`) keep eq. 34's greedy action. Where a grasp
-        it chose failed, it stays away until a grasp succeeds (:meth:`note_outcome`)."""
+        (a pixel of ``height`` above ``mask_height``) within that many pixels of the workspace's
+        border (the heightmap's, inside any view margin), among those ``masks`` and ``landing``
+        allow, replaces the greedy action ``best`` when its Q is at most ``edge_first_bonus``
+        below ``best``'s. Objects at the workspace edge are then cleared first, before a grasp
+        next to them can knock them over it. The labels (:meth:`next_values`,
+        :meth:`bootstrap`) keep eq. 34's greedy action. Where a grasp it chose failed, it stays
+        away until a grasp succeeds (:meth:`note_outcome`)."""
         h, w = grasp_q.shape[-2:]
-        k = self.cfg.edge_first_pixels
+        k = self.cfg.edge_first_pixels + self.view_margin  # from the workspace's border
         band = torch.from_numpy(np.asarray(height) > self.cfg.mask_height).to(grasp_q.device)
         band[k:h - k, k:w - k] = False
+        if self.view_margin:
+            band &= self._inside()
         s = EDGE_FIRST_SKIP_PIXELS
         for r, c in self.edge_skip:  # an edge-first grasp failed there: not again yet
             band[max(r - s, 0):r + s + 1, max(c - s, 0):c + s + 1] = False
@@ -341,7 +371,9 @@ class Agent:
         else:
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             r = int(rng.integers(self.model_cfg.num_rotations))
-            row, col = (int(v) for v in rng.integers(self.size, size=2))
+            m = self.view_margin
+            pixel = rng.integers(m, self.size - m, size=2) if m else rng.integers(self.size, size=2)
+            row, col = (int(v) for v in pixel)
             action = Action(p, r, row, col, float(maps[p][r, row, col]))
         return Selection(action, explored, eps, {p: m.cpu().numpy() for p, m in maps.items()})
 

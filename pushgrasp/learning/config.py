@@ -159,7 +159,7 @@ class AgentConfig:
     grasp_mask_pixels: int = 5  # a grasp centre at most this many pixels (2 mm) from an object
     push_mask_pixels: int = 25  # a push start at most this many pixels from an object
     # selection only, labels unchanged: the best grasp centred on an object pixel within
-    # edge_first_pixels of the heightmap's border is taken instead of the greedy action when its
+    # edge_first_pixels of the workspace's border is taken instead of the greedy action when its
     # Q is at most edge_first_bonus below it, so objects at the edge are cleared before a grasp
     # next to them can knock them out; 0 = off (the paper; docs/EXPERIMENTS.md section 21)
     edge_first_pixels: int = 0

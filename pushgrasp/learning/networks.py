@@ -265,7 +265,6 @@ class PrimitiveQNet(nn.Module):
                  pad_color: Sequence[float] = (0.0, 0.0, 0.0), pad_depth: float = 0.0) -> None:
         super().__init__()
         self.cfg = cfg
-        self.size = heightmap_size
         self.color_trunk = make_trunk(cfg)
         self.depth_trunk = make_trunk(cfg)
         feat = self.color_trunk.out_channels + self.depth_trunk.out_channels
@@ -276,15 +275,22 @@ class PrimitiveQNet(nn.Module):
         if cfg.batchnorm == "per_image":
             _use_per_image_bn(self.head)
         self.stride = self.color_trunk.stride
-        self.canvas = canvas_size(heightmap_size, cfg.trunk_scale, self.stride)
         self.pool = max(1, int(round(1.0 / cfg.trunk_scale)) // 2)
-        if heightmap_size % self.pool:
-            raise ValueError(f"heightmap size {heightmap_size} is not divisible by the "
-                             f"downsampling factor {self.pool} of model.trunk_scale="
-                             f"{cfg.trunk_scale}")
         pad = torch.tensor([*pad_color, pad_depth], dtype=torch.float32).view(1, 4, 1, 1)
         self.register_buffer("pad", pad, persistent=False)
         self.channels_last = False
+        self.set_heightmap_size(heightmap_size)
+
+    def set_heightmap_size(self, size: int) -> None:
+        """Take ``size`` x ``size`` heightmaps from now on. The network is fully convolutional, so
+        its weights do not depend on the size: only the canvas and the cached grids change."""
+        for factor, what in ((self.pool, f"downsampling factor {self.pool} of "
+                              f"model.trunk_scale={self.cfg.trunk_scale}"),
+                             (OUT_POOL, f"output pooling {OUT_POOL}")):
+            if size % factor:
+                raise ValueError(f"heightmap size {size} is not divisible by the {what}")
+        self.size = int(size)
+        self.canvas = canvas_size(self.size, self.cfg.trunk_scale, self.stride)
         self._grids: dict[tuple[str, str], torch.Tensor] = {}
 
     # -- geometry ---------------------------------------------------------------------------
@@ -413,6 +419,11 @@ class PushGraspNet(nn.Module):
         self.cfg = cfg
         self.push = PrimitiveQNet(cfg, heightmap_size, pad_color, pad_depth)
         self.grasp = PrimitiveQNet(cfg, heightmap_size, pad_color, pad_depth)
+
+    def set_heightmap_size(self, size: int) -> None:
+        """Both networks take ``size`` x ``size`` heightmaps from now on (same weights)."""
+        for net in (self.push, self.grasp):
+            net.set_heightmap_size(size)
 
     def net(self, primitive: str) -> PrimitiveQNet:
         if primitive not in PRIMITIVES:

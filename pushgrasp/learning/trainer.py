@@ -63,7 +63,7 @@ from pushgrasp.learning.policy_file import is_policy_file, load_policy, shipped_
 from pushgrasp.learning.replay import ReplayBuffer
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
-from pushgrasp.workcell import RESET_OUT
+from pushgrasp.workcell import RESET_OUT, view_geometry
 
 # the model keys that shape the networks: a checkpoint or initial weights must agree on them
 _MODEL_SHAPE_KEYS = ("trunk", "trunk_scale", "trunk_stride", "light_channels", "light_dilations",
@@ -199,9 +199,10 @@ class Trainer:
         self.change_fn = change_fn or change_detected
         self.callback = callback
         tc = cfg.trainer
-        size = workcell.workspace.shape[0] if hasattr(workcell, "workspace") else 224
+        size, margin = view_geometry(workcell)
         self.agent = Agent(cfg.model, cfg.agent, cfg.ablation, normalization,
                            heightmap_size=size, seed=tc.seed)
+        self.agent.set_view(size, margin)
         self.agent.landing_check = getattr(workcell, "landing_check", None)  # grasp_landing
         self.replay = ReplayBuffer(cfg.replay, (size, size))
         self.rng = np.random.default_rng(tc.seed)
