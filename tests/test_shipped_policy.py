@@ -49,16 +49,19 @@ def test_shipped_policy_is_weights_only_with_its_config_and_checksum(name):
     assert agent.model_cfg == model
 
 
-@pytest.mark.parametrize("name", [None, "compact_seed0_border"])
+@pytest.mark.parametrize("name,margin", [(None, 0), ("compact_seed0_border", 0),
+                                         ("compact_seed0_border", 12)])
 def test_eval_without_checkpoint_uses_the_shipped_policy_and_grasps_an_isolated_cube(tmp_path,
-                                                                                     name):
+                                                                                     name, margin):
     """The regression guard, for the default policy (no checkpoint given) and, by name, the
-    fine-tuned one with the options it is evaluated with."""
+    fine-tuned one with the options it is evaluated with; with a view margin, on heightmaps
+    2.4 cm wider on every side, every action stays inside the workspace."""
     case = tmp_path / "one_cube.txt"
     case.write_text("cube 0.9 0.3 0.2 -0.50 0.02 0.025 0 0 0.4\n")
     out = str(tmp_path / "eval")
     chosen = ([] if name is None else
-              [f"checkpoint={name}", "primitives=landing_soft", "edge_first_pixels=10"])
+              [f"checkpoint={name}", "primitives=landing_soft", "edge_first_pixels=10",
+               f"workcell.view_margin_pixels={margin}"])
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
         cfg = compose("eval", overrides=[
             "scenario=file", f"scenario.testcase={case}", "runs=2", "max_actions=3",
@@ -73,6 +76,11 @@ def test_eval_without_checkpoint_uses_the_shipped_policy_and_grasps_an_isolated_
         steps = sorted((r for r in rows if r["run"] == run), key=lambda r: r["step"])
         assert steps[-1]["objects_left"] == 0, steps  # cleared within 3 actions
         assert any(r["primitive"] == "grasp" and r["grasp_success"] for r in steps)
+    assert all(margin <= r[k] < 224 + margin for r in rows for k in ("row", "col"))
+    grasp = next(r for r in rows if r["grasp_success"])
+    assert grasp["position"][:2] == pytest.approx([-0.50, 0.02], abs=0.02)  # on the cube
+    if margin:
+        assert report["meta"]["settings_changed"]["workcell.view_margin_pixels"] == margin
 
 
 def test_shipped_policy_records_its_training_primitives_so_eval_names_changes():

@@ -227,6 +227,9 @@ def test_a_view_margin_widens_the_heightmap_and_keeps_targets_and_refusals_in_th
     cell, calls = make_cell(view_margin_pixels=m)
     assert cell.view.shape == (224 + 2 * m, 224 + 2 * m) and cell.workspace == Workspace()
     assert view_geometry(cell) == (248, m) and view_geometry(make_cell()[0]) == (224, 0)
+    small = Workspace(x_max=-0.596, y_max=-0.096)  # 64 x 64: a stand-in with a workspace only
+    assert view_geometry(SimpleNamespace(workspace=small)) == (64, 0)
+    assert view_geometry(object(), default_size=32) == (32, 0)
     seen = []
     cell._heightmap_fn = lambda frame, w: seen.append(w) or hm(np.zeros(w.shape, np.float32))
     assert cell.observe().height.shape == (248, 248) and seen == [cell.view]
