@@ -190,8 +190,14 @@ class Agent:
             raise ValueError(f"a view margin of {margin} px leaves no workspace in a "
                              f"{heightmap_size} px heightmap")
         if int(heightmap_size) != self.size:
-            for net in (self.online, self.target):
-                net.set_heightmap_size(int(heightmap_size))
+            try:
+                for net in (self.online, self.target):
+                    net.set_heightmap_size(int(heightmap_size))
+            except ValueError as exc:
+                raise ValueError(f"a view margin of {margin} px gives {heightmap_size} px "
+                                 f"heightmaps, which model {self.model_cfg.name!r} cannot take "
+                                 f"({exc}); pick another workcell.view_margin_pixels (an even "
+                                 f"number keeps a 224 px workspace divisible by 4)") from None
             self.size = int(heightmap_size)
         self.view_margin = int(margin)
 
