@@ -351,8 +351,8 @@ class Workcell:
         if self._last is None:
             return None
         m = self.cfg.view_margin_pixels  # objects in the view margin lie outside the workspace
-        inside = np.asarray(self._last.height)[m:, m:]
-        inside = inside[:inside.shape[0] - m, :inside.shape[1] - m]
+        h = np.asarray(self._last.height)
+        inside = h[m:h.shape[0] - m, m:h.shape[1] - m]
         occupied = int(np.count_nonzero(inside > self.cfg.empty_height))
         return RESET_EMPTY if occupied < self.cfg.empty_pixels else None
 

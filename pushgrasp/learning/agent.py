@@ -377,9 +377,8 @@ class Agent:
         else:
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             r = int(rng.integers(self.model_cfg.num_rotations))
-            m = self.view_margin
-            pixel = rng.integers(m, self.size - m, size=2) if m else rng.integers(self.size, size=2)
-            row, col = (int(v) for v in pixel)
+            m = self.view_margin  # inside the workspace (the draw of [0, size) when m = 0)
+            row, col = (int(v) for v in rng.integers(m, self.size - m, size=2))
             action = Action(p, r, row, col, float(maps[p][r, row, col]))
         return Selection(action, explored, eps, {p: m.cpu().numpy() for p, m in maps.items()})
 
