@@ -222,6 +222,13 @@ def flat_keys(value: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix: value}
 
 
+def changed_leaves(given: dict[str, Any], default: dict[str, Any]) -> dict[str, Any]:
+    """The leaves of nested dict ``given`` (dotted paths, :func:`flat_keys`) whose value differs
+    from ``default``'s or that ``default`` lacks: what a report names as changed."""
+    base = flat_keys(default)
+    return {k: v for k, v in flat_keys(given).items() if base.get(k, object()) != v}
+
+
 def robot_changed(cfg: DictConfig) -> dict[str, Any]:
     """The ``robot.*`` keys of a composed app config whose value differs from its backend's
     shipped preset (``conf/robot/sim.yaml`` or ``real.yaml`` over its schema): what a report
@@ -232,9 +239,8 @@ def robot_changed(cfg: DictConfig) -> dict[str, Any]:
     text = resources.files(CONFIG_MODULE).joinpath("robot", f"{backend}.yaml").read_text()
     preset = OmegaConf.merge(OmegaConf.structured(ROBOT_SCHEMAS[backend]),
                              OmegaConf.create(text))
-    default = flat_keys(OmegaConf.to_container(preset, resolve=True, enum_to_str=True))
-    given = flat_keys(OmegaConf.to_container(cfg.robot, resolve=True, enum_to_str=True))
-    return {k: v for k, v in given.items() if default.get(k, object()) != v}
+    return changed_leaves(OmegaConf.to_container(cfg.robot, resolve=True, enum_to_str=True),
+                          OmegaConf.to_container(preset, resolve=True, enum_to_str=True))
 
 
 def evaluation_settings_changed(cfg: DictConfig) -> dict[str, Any]:
@@ -243,9 +249,9 @@ def evaluation_settings_changed(cfg: DictConfig) -> dict[str, Any]:
     beside the robot and the primitives, for the run to be reproduced."""
     out = {k: cfg.get(k) for k in ("edge_first_pixels", "edge_first_bonus")
            if cfg.get(k) is not None}
-    default = flat_keys(OmegaConf.to_container(OmegaConf.structured(WorkcellConfig)))
-    given = flat_keys(OmegaConf.to_container(cfg.workcell, resolve=True))
-    out.update({f"workcell.{k}": v for k, v in given.items() if default.get(k, object()) != v})
+    changed = changed_leaves(OmegaConf.to_container(cfg.workcell, resolve=True),
+                             OmegaConf.to_container(OmegaConf.structured(WorkcellConfig)))
+    out.update({f"workcell.{k}": v for k, v in changed.items()})
     return out
 
 

@@ -56,6 +56,7 @@ from pushgrasp.apps.build import (
 )
 from pushgrasp.apps.cli import exit_on_user_error, hydra_app
 from pushgrasp.apps.config import (
+    changed_leaves,
     evaluation_settings_changed,
     register,
     robot_backend,
@@ -93,8 +94,7 @@ def primitives_changed(given: dict[str, Any]) -> dict[str, Any]:
     reproduced."""
     from pushgrasp.control.config import PrimitiveConfig
 
-    default = dataclasses.asdict(PrimitiveConfig())
-    return {k: v for k, v in given.items() if default.get(k, object()) != v}
+    return changed_leaves(given, dataclasses.asdict(PrimitiveConfig()))
 
 
 def recorded_training(checkpoint: str, provenance_key: str, config_key: str) -> Any:
