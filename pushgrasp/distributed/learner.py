@@ -66,7 +66,7 @@ class _LearnerSide:
     observes it between iterations, which here does nothing."""
 
     def __init__(self, size: int, margin: int) -> None:
-        self.workspace = self.view = _Shape((size, size))
+        self.view = _Shape((size, size))
         self.cfg = WorkcellConfig(view_margin_pixels=margin)
 
     def reset(self, n_objects: int | None = None) -> None:
