@@ -259,22 +259,57 @@ def test_evaluation_sets_the_edge_first_rule_over_the_checkpoints_and_checks_it(
     assert saved.edge_first_pixels == 4  # the loaded config itself is left alone
     with pytest.raises(ValueError, match="edge_first_bonus.*given to the evaluation"):
         with_selection_rule(saved, OmegaConf.create({"edge_first_bonus": -1.0}))
+    skip = with_selection_rule(saved, OmegaConf.create({"no_change_skip_pixels": 2}))
+    assert (skip.no_change_skip_pixels, skip.edge_first_pixels) == (2, 4)
+    with pytest.raises(ValueError, match="no_change_skip_pixels.*given to the evaluation"):
+        with_selection_rule(saved, OmegaConf.create({"no_change_skip_pixels": -2}))
 
 
-def test_online_policy_tells_edge_first_how_its_grasp_went_and_forgets_at_each_run():
-    """Under VPG's test protocol the policy reports each executed grasp to the agent
-    (Agent.note_outcome): a failed grasp edge_first chose is remembered, a success or a new run
-    clears the memory."""
+def test_online_policy_tells_the_selection_rules_how_an_action_went_and_forgets_at_each_run():
+    """The policy reports each action to the agent (Agent.note_outcome, which run_episode calls
+    before learning): a failed grasp edge_first chose is remembered, a success or a new run
+    clears the memory; an action that failed and changed nothing is remembered by
+    no_change_skip until a change."""
     from pushgrasp.learning.synthetic import SyntheticWorkcell
 
     hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
-    policy = _online_policy(edge_first_pixels=3)
+    policy = _online_policy(edge_first_pixels=3, no_change_skip_pixels=2)
     a = policy(hm).action
     policy.agent._edge_chosen = a  # as if the rule had chosen it over the greedy grasp
-    policy.learn(hm, a, True, False, False, hm)
+    policy.note_outcome(a, True, False, False)
     assert policy.agent.edge_skip == [(a.row, a.col)]
+    assert policy.agent.no_change_skip == [(a.primitive, a.rotation, a.row, a.col)]
+    b = policy(hm).action
+    assert (b.primitive, b.rotation, b.row, b.col) != (a.primitive, a.rotation, a.row, a.col)
     policy.reset()
-    assert policy.agent.edge_skip == []
+    assert policy.agent.edge_skip == [] and policy.agent.no_change_skip == []
     policy.agent.edge_skip = [(1, 1)]
-    policy.learn(hm, a, True, True, True, hm)
+    policy.note_outcome(a, True, True, True)
     assert policy.agent.edge_skip == []
+
+
+def test_run_episode_reports_each_action_to_the_policy_before_it_learns():
+    """run_episode calls the policy's note_outcome with (action, executed, grasp success, change
+    detected) after every action the run goes on from, before learn, for a frozen policy too."""
+    from pushgrasp.apps.eval import run_episode
+    from pushgrasp.apps.policy import Decision
+    from pushgrasp.learning.synthetic import SyntheticWorkcell
+    from pushgrasp.workcell import Action
+
+    cell = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4)
+    calls = []
+
+    class Repeats:  # a frozen policy that always grasps the bare corner (fails, no change)
+        def __call__(self, hm):
+            return Decision(Action("grasp", 0, 1, 1, 0.0), None, None)
+
+        def note_outcome(self, action, executed, grasp_success, changed):
+            calls.append(("note", action.row, executed, grasp_success, changed))
+
+        def learn(self, *args, **kwargs):
+            calls.append(("learn",))
+
+    rows, _ = run_episode(cell, Repeats(), lambda a, b, e: False, 3, max_failures=2,
+                          max_actions=10)
+    assert len(rows) == 3  # the third consecutive failure ends the run
+    assert calls == [("note", 1, rows[0]["executed"], False, False), ("learn",)] * 2

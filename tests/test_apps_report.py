@@ -160,8 +160,8 @@ def test_report_names_the_robot_settings_an_evaluation_changed():
 
 
 def test_report_names_the_selection_rule_and_workcell_settings_an_evaluation_set():
-    """``edge_first_pixels=10`` and ``workcell.view_margin_pixels=12`` given to an evaluation are
-    named in its report ("also set"); the defaults name nothing."""
+    """``edge_first_pixels=10``, ``no_change_skip_pixels=2`` and ``workcell.view_margin_pixels=12``
+    given to an evaluation are named in its report ("also set"); the defaults name nothing."""
     from hydra import compose, initialize_config_module
 
     from pushgrasp.apps.config import CONFIG_MODULE, evaluation_settings_changed, register
@@ -170,8 +170,10 @@ def test_report_names_the_selection_rule_and_workcell_settings_an_evaluation_set
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
         assert evaluation_settings_changed(compose("eval")) == {}
         given = evaluation_settings_changed(compose("eval", overrides=[
-            "edge_first_pixels=10", "workcell.view_margin_pixels=12"]))
-    assert given == {"edge_first_pixels": 10, "workcell.view_margin_pixels": 12}
+            "edge_first_pixels=10", "no_change_skip_pixels=2", "workcell.view_margin_pixels=12"]))
+    assert given == {"edge_first_pixels": 10, "no_change_skip_pixels": 2,
+                     "workcell.view_margin_pixels": 12}
     text = markdown_report({}, {"settings_changed": given})
-    assert "- also set: `edge_first_pixels=10`, `workcell.view_margin_pixels=12`" in text
+    assert ("- also set: `edge_first_pixels=10`, `no_change_skip_pixels=2`, "
+            "`workcell.view_margin_pixels=12`") in text
     assert "also set" not in markdown_report({}, {"settings_changed": {}})

@@ -10,6 +10,7 @@ import torch
 from pushgrasp.learning.agent import Agent, huber, reward
 from pushgrasp.learning.config import AblationConfig, AgentConfig, ModelConfig
 from pushgrasp.learning.synthetic import SyntheticWorkcell
+from pushgrasp.workcell import Action
 
 SIZE = 64
 
@@ -471,3 +472,85 @@ def test_edge_first_stays_away_from_its_last_failed_grasp_until_a_grasp_succeeds
     assert a.edge_skip == [(2, 40), (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)]
     a.note_outcome(greedy, grasp_success=True)
     assert a.edge_skip == [] and (pick().row, pick().col) == (2, 40)
+
+
+def test_no_change_skip_does_not_repeat_a_failed_action_until_the_scene_changes():
+    """no_change_skip_pixels: an action that failed and changed nothing is not chosen again, nor
+    one of the same primitive within that many pixels and one rotation step of it (a grasp: also
+    the same jaw line 180 degrees apart), until a change is detected; an action further away is
+    chosen; a change, or forget_outcomes (a new scene), ends the memory; off, it repeats."""
+    s = 2
+    g = torch.full((36, SIZE, SIZE), -1.0)
+    g[4, 30, 30] = 1.0  # the greedy grasp
+    g[3, 31, 29] = g[5, 28, 32] = g[22, 30, 30] = g[23, 32, 30] = 0.95  # inside the skipped set
+    g[6, 30, 30] = 0.7  # two rotation steps away: allowed
+    g[4, 30, 30 + s + 1] = 0.6  # one pixel past the skipped square: allowed
+    push = torch.full((36, SIZE, SIZE), -2.0)
+    push[4, 30, 30] = 0.5  # another primitive at the same spot is not skipped
+    maps = {"push": push, "grasp": g}
+    color, height = np.zeros((SIZE, SIZE, 3), np.uint8), np.zeros((SIZE, SIZE), np.float32)
+    rng = np.random.default_rng(0)
+    a = make_agent(AgentConfig(no_change_skip_pixels=s))
+
+    def pick():
+        x = a.select(color, height, 0, rng, explore=False, maps=maps).action
+        return x.primitive, x.rotation, x.row, x.col
+
+    assert pick() == ("grasp", 4, 30, 30)
+    a.note_outcome(Action("grasp", 4, 30, 30, 1.0), False, changed=False)
+    assert a.no_change_skip == [("grasp", 4, 30, 30)]
+    assert pick() == ("grasp", 6, 30, 30)
+    a.note_outcome(Action("grasp", 6, 30, 30, 0.7), False, changed=False)
+    assert pick() == ("grasp", 4, 30, 30 + s + 1)
+    a.note_outcome(Action("grasp", 4, 30, 33, 0.6), False, changed=False)
+    assert pick() == ("push", 4, 30, 30)
+    a.note_outcome(Action("push", 4, 30, 30, 0.5), False, changed=None)  # not known: kept
+    assert len(a.no_change_skip) == 3
+    # the bootstrap's argmax (greedy=) is searched again when it is a skipped action
+    sel = a.select(color, height, 0, rng, explore=False, maps=maps,
+                   greedy=Action("grasp", 4, 30, 30, 1.0))
+    assert (sel.action.primitive, sel.action.row) == ("push", 30)
+    a.note_outcome(Action("push", 4, 30, 30, 0.5), False, changed=True)
+    assert a.no_change_skip == [] and pick() == ("grasp", 4, 30, 30)
+    a.note_outcome(Action("grasp", 4, 30, 30, 1.0), False, changed=False)
+    a.forget_outcomes()
+    assert pick() == ("grasp", 4, 30, 30)
+    # everything skipped: the plain greedy action rather than none
+    a.no_change_skip = [(p, r, 2, 2) for p in ("push", "grasp") for r in range(36)]
+    small = torch.zeros(36, 5, 5)
+    assert a.no_change_masks({"push": small, "grasp": small}, None) is None
+    off = make_agent()
+    off.note_outcome(Action("grasp", 4, 30, 30, 1.0), False, changed=False)
+    assert off.no_change_skip == [] and off.no_change_masks(maps, None) is None
+
+
+def test_no_change_skip_works_with_object_masks_and_edge_first():
+    """With action_mask=objects the skipped set is taken out of the object masks, and edge_first
+    does not bring a skipped edge grasp back."""
+    height = np.zeros((SIZE, SIZE), np.float32)
+    for r, c in ((30, 30), (2, 40)):
+        height[r - 1:r + 2, c - 1:c + 2] = 0.03
+    g = torch.full((36, SIZE, SIZE), 5.0)  # bare table: masked out
+    g[:, 20:41, 20:41] = -1.0
+    g[:, 0:10, 33:48] = -1.0
+    g[3, 30, 30], g[5, 2, 40], g[9, 30, 30] = 1.0, 0.9, 0.2
+    maps = {"push": torch.full((36, SIZE, SIZE), -2.0), "grasp": g}
+    color, rng = np.zeros((SIZE, SIZE, 3), np.uint8), np.random.default_rng(0)
+    a = make_agent(AgentConfig(action_mask="objects", edge_first_pixels=3,
+                               no_change_skip_pixels=2))
+
+    def pick():
+        x = a.select(color, height, 0, rng, explore=False, maps=maps).action
+        return x.rotation, x.row, x.col
+
+    assert pick() == (5, 2, 40)  # edge_first's grasp
+    a.note_outcome(Action("grasp", 5, 2, 40, 0.9), False, changed=False)
+    assert pick() == (3, 30, 30)  # not the skipped edge grasp, not the bare table
+    a.note_outcome(Action("grasp", 3, 30, 30, 1.0), False, changed=False)
+    assert pick() == (9, 30, 30)
+
+
+@pytest.mark.parametrize("value", [-1, 2.5, True])
+def test_no_change_skip_refuses_bad_settings_by_name(value):
+    with pytest.raises(ValueError, match="agent.no_change_skip_pixels"):
+        AgentConfig(no_change_skip_pixels=value).validate()

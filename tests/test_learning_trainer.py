@@ -104,6 +104,28 @@ def test_reset_after_actions_without_change(tmp_path):
     assert [r["scene"] for r in log] == [0] * 5 + [1] * 5 + [2] * 2
 
 
+def test_training_tells_the_selection_rules_each_outcome_and_forgets_at_a_reset(tmp_path):
+    """With agent.no_change_skip_pixels the trainer reports every outcome to the agent: in a
+    scene where nothing changes, no greedy action repeats one of the same scene (same primitive,
+    pixel within 2, rotation within one step), and the memory starts again after each reset."""
+    wc = StillWorkcell(size=SIZE, n_objects=2, seed=0, block_half=4)
+    cfg = config(tmp_path, iterations=12, no_change_reset=5)
+    cfg.agent = AgentConfig(target_sync_every=4, epsilon_start=0.0, epsilon_end=0.0,
+                            no_change_skip_pixels=2)
+    t = Trainer(cfg, wc)
+    t.run()
+    log = read_log(t.log_path)
+    for scene in (0, 1):
+        acts = [r for r in log if r["scene"] == scene]
+        for i, a in enumerate(acts):
+            for b in acts[:i]:
+                d = min((a["rotation"] - b["rotation"]) % 36, (b["rotation"] - a["rotation"]) % 36)
+                near = max(abs(a["row"] - b["row"]), abs(a["col"] - b["col"])) <= 2
+                assert not (a["primitive"] == b["primitive"] and d <= 1 and near), (a, b)
+    assert [(p, r, i, j) for p, r, i, j in t.agent.no_change_skip] == [
+        (r["primitive"], r["rotation"], r["row"], r["col"]) for r in log if r["scene"] == 2]
+
+
 def test_grasp_only_ablation_never_pushes(tmp_path):
     cfg = config(tmp_path, iterations=5)
     cfg.ablation = AblationConfig(name="grasp_only", grasp_only=True)

@@ -132,6 +132,10 @@ class TrainAppConfig:
     verbose: bool = False  # a user's mistake shows its traceback too
 
 
+# agent.* selection rules an evaluation may set (null there: the checkpoint's own setting)
+SELECTION_RULES = ("edge_first_pixels", "edge_first_bonus", "no_change_skip_pixels")
+
+
 @dataclass
 class EvalAppConfig:
     """``pushgrasp-eval`` (``conf/eval.yaml``)."""
@@ -165,6 +169,8 @@ class EvalAppConfig:
     # edge_first) for this evaluation; null: the checkpoint's own setting
     edge_first_pixels: int | None = None
     edge_first_bonus: float | None = None
+    # agent.no_change_skip_pixels (learning.agent.Agent.no_change_masks); null: the checkpoint's
+    no_change_skip_pixels: int | None = None
     qmap_pngs: int = 2  # Q-map heatmaps saved per scenario (first actions of the first run)
     video: bool = False  # MP4 of the first run of each scenario
     output_dir: str | None = None  # null: hydra's output directory
@@ -244,11 +250,10 @@ def robot_changed(cfg: DictConfig) -> dict[str, Any]:
 
 
 def evaluation_settings_changed(cfg: DictConfig) -> dict[str, Any]:
-    """The selection rule an evaluation gives (``edge_first_pixels`` / ``edge_first_bonus``, not
-    null) and its ``workcell.*`` keys that differ from the defaults: what a report must name,
-    beside the robot and the primitives, for the run to be reproduced."""
-    out = {k: cfg.get(k) for k in ("edge_first_pixels", "edge_first_bonus")
-           if cfg.get(k) is not None}
+    """The selection rules an evaluation gives (``SELECTION_RULES``, not null) and
+    its ``workcell.*`` keys that differ from the defaults: what a report must name, beside the
+    robot and the primitives, for the run to be reproduced."""
+    out = {k: cfg.get(k) for k in SELECTION_RULES if cfg.get(k) is not None}
     changed = changed_leaves(OmegaConf.to_container(cfg.workcell, resolve=True),
                              OmegaConf.to_container(OmegaConf.structured(WorkcellConfig)))
     out.update({f"workcell.{k}": v for k, v in changed.items()})

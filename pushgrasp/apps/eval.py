@@ -191,6 +191,9 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
         # this action moved an object out (agent.lost_object_reward prices it when learning)
         lost = out_before is not None and (row["pushed_out"] or 0) > out_before
         out_before = row["pushed_out"]
+        note = getattr(policy, "note_outcome", None)
+        if note is not None:  # the selection rules' memories (edge_first, no_change_skip)
+            note(a, bool(out.executed), bool(out.grasp_success), changed)
         learn = getattr(policy, "learn", None)
         if learn is not None:  # VPG's test protocol: learn from the action, the run goes on
             learn(hm, a, bool(out.executed), bool(out.grasp_success), changed, hm_next,

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
-from pushgrasp.apps.config import to_objects
+from pushgrasp.apps.config import SELECTION_RULES, to_objects
 from pushgrasp.workcell import Action
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -86,13 +86,18 @@ class OnlineLearningPolicy:
         a.sync_target()
         a.optimizer.state.clear()  # Agent.learn sets the rate (cfg.learning_rate) at each step
         a.updates, self._maps, self._greedy = 0, None, None
-        a.edge_skip = []  # edge_first's memory of a failed grasp belongs to one run
+        a.forget_outcomes()  # the selection rules' memories of failed actions belong to one run
 
     def __call__(self, hm: Any) -> Decision:
         sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False, maps=self._maps,
                                 greedy=self._greedy)
         self._maps = self._greedy = None
         return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
+
+    def note_outcome(self, action: Any, executed: bool, grasp_success: bool,
+                     change_detected: bool) -> None:
+        """Tell the agent's selection rules how ``action`` went (``Agent.note_outcome``)."""
+        self.agent.note_outcome(action, executed and grasp_success, change_detected)
 
     def learn(self, hm: Any, action: Any, executed: bool, grasp_success: bool,
               change_detected: bool, hm_next: Any, object_lost: bool = False) -> float:
@@ -105,7 +110,6 @@ class OnlineLearningPolicy:
         from pushgrasp.learning.networks import PRIMITIVES
 
         a = self.agent
-        a.note_outcome(action, executed and grasp_success)
         r = reward(action.primitive, executed, grasp_success, change_detected, a.cfg, a.ablation,
                    object_lost=object_lost)
         terminal = a.no_future(False, change_detected, grasp_success)
@@ -118,9 +122,9 @@ class OnlineLearningPolicy:
 
 
 def with_selection_rule(agent_cfg: Any, cfg: DictConfig) -> Any:
-    """``agent_cfg`` with the evaluation's ``edge_first_pixels`` / ``edge_first_bonus`` where
-    they are given (not null), checked as ``agent.*`` settings are."""
-    given = {k: cfg.get(k) for k in ("edge_first_pixels", "edge_first_bonus")}
+    """``agent_cfg`` with the evaluation's selection rules (``SELECTION_RULES``) where they are
+    given (not null), checked as ``agent.*`` settings are."""
+    given = {k: cfg.get(k) for k in SELECTION_RULES}
     given = {k: v for k, v in given.items() if v is not None}
     if not given:
         return agent_cfg
@@ -154,5 +158,10 @@ def greedy_policy(cfg: DictConfig) -> Policy:
         sel = agent.select(hm.color, hm.height, 0, rng, explore=False)
         return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
 
+    def note_outcome(action: Any, executed: bool, grasp_success: bool,
+                     change_detected: bool) -> None:
+        agent.note_outcome(action, executed and grasp_success, change_detected)
+
     policy.agent = agent  # type: ignore[attr-defined]
+    policy.note_outcome = note_outcome  # type: ignore[attr-defined]
     return policy

@@ -27,6 +27,7 @@ learn_online: true             # VPG's test protocol: learn from each action, we
 online_learning_rate: 1.0e-4   # VPG's (and the paper's) training rate
 edge_first_pixels: null        # null: the checkpoint's; N > 0: grasp an object within N px of the border first
 edge_first_bonus: null         # null: the checkpoint's (default 0.5: when its Q is at most 0.5 below the best)
+no_change_skip_pixels: null    # null: the checkpoint's; N > 0: never repeat (N px, 1 rotation) an action that failed and changed nothing
 qmap_pngs: 2
 video: false
 output_dir: null

@@ -48,6 +48,7 @@ agent:
   push_mask_pixels: 25
   edge_first_pixels: 0        # the paper; N > 0 = a grasp on an object within N px of the border is taken first (selection only)
   edge_first_bonus: 0.5       # ... when its Q is at most this below the greedy action's
+  no_change_skip_pixels: 0    # the paper; N > 0 = an action that failed and changed nothing is not repeated (N px, 1 rotation) until a change (selection only)
   lr_decay_at: []            # the paper: constant; e.g. [1500] multiplies lr by lr_decay_factor
   lr_decay_factor: 0.1
 

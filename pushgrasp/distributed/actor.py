@@ -139,6 +139,9 @@ class ExperienceActor:
         t_perc, reason = acted.seconds_perception, acted.reset_reason
         self.no_change_streak = acted.no_change_streak
         done = reason is not None
+        agent.note_outcome(action, bool(outcome.executed and outcome.grasp_success), changed)
+        if done:
+            agent.forget_outcomes()  # a new scene follows
         terminal = agent.no_future(done, changed, outcome.grasp_success)  # as the trainer
         t0 = time.perf_counter()
         nv, next_action, _ = agent.bootstrap(nxt.color, nxt.height, terminal)

@@ -25,6 +25,8 @@
   all failed grasps of an unmasked run (docs/EXPERIMENTS.md). ``edge_first_pixels`` (an
   option, selection only) takes a grasp on an object at the heightmap's border before the
   greedy one (:meth:`Agent.edge_first`); the labels keep eq. 34's greedy action.
+  ``no_change_skip_pixels`` (an option, selection only) does not repeat an action that failed
+  and changed nothing until the scene changes (:meth:`Agent.no_change_masks`).
 - Loss (eq. 41): Huber (quadratic below |Q - y| = 1) on the executed pixel and rotation only;
   for a grasp optionally also on the rotation 180 degrees apart, which is the same parallel-jaw
   grasp (VPG). No other pixel contributes, so no other output receives gradient. The batch loss
@@ -94,6 +96,7 @@ def huber(error: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
 
 
 EDGE_FIRST_SKIP_PIXELS = 20  # edge_first: 4 cm (a block's longest side) around a failed grasp
+NO_CHANGE_SKIP_ROTATIONS = 1  # no_change_skip: rotation steps (10 degrees) either side skipped
 LANDING_CANDIDATES = 300  # highest-Q grasps a landing check may look through, best first
 
 
@@ -159,6 +162,9 @@ class Agent:
         # each such grasp that failed since the last successful grasp (the rule skips them)
         self._edge_chosen: Action | None = None
         self.edge_skip: list[tuple[int, int]] = []
+        # no_change_skip_pixels: (primitive, rotation, row, col) of each action that failed and
+        # changed nothing since the last change (the selection skips around them)
+        self.no_change_skip: list[tuple[str, int, int, int]] = []
         self.target_version = 0  # number of target syncs; labels cached per version
 
     # -- inputs -----------------------------------------------------------------------------
@@ -318,8 +324,8 @@ class Agent:
         s = EDGE_FIRST_SKIP_PIXELS
         for r, c in self.edge_skip:  # an edge-first grasp failed there: not again yet
             band[max(r - s, 0):r + s + 1, max(c - s, 0):c + s + 1] = False
-        if masks is not None:
-            band &= masks["grasp"]
+        if masks is not None:  # (H, W), or (36, H, W) from no_change_masks
+            band = band & masks["grasp"]
         if not bool(band.any()):
             return best
         m = grasp_q.masked_fill(~band, float("-inf"))
@@ -330,17 +336,68 @@ class Agent:
             return best
         return cand
 
-    def note_outcome(self, action: Action, grasp_success: bool) -> None:
-        """Tell ``edge_first`` how an executed action went: when a grasp it chose over the
-        greedy one fails, the rule skips grasps within ``EDGE_FIRST_SKIP_PIXELS`` of that spot
-        until a grasp succeeds (the greedy choice may still go there), so objects it cannot
-        hold do not become a streak of failures."""
+    def note_outcome(self, action: Action, grasp_success: bool,
+                     changed: bool | None = None) -> None:
+        """Tell the selection rules how an action went (``changed``: a change was detected
+        after it, eq. 45; None: not known, which leaves ``no_change_skip`` alone).
+
+        ``edge_first``: when a grasp it chose over the greedy one fails, the rule skips grasps
+        within ``EDGE_FIRST_SKIP_PIXELS`` of that spot until a grasp succeeds (the greedy choice
+        may still go there), so objects it cannot hold do not become a streak of failures.
+        ``no_change_skip_pixels``: an action that failed and changed nothing is remembered until
+        a change is detected (:meth:`no_change_masks`)."""
+        if self.cfg.no_change_skip_pixels > 0 and changed is not None:
+            if changed or grasp_success:
+                self.no_change_skip = []
+            else:
+                self.no_change_skip.append((action.primitive, int(action.rotation),
+                                            int(action.row), int(action.col)))
         if action.primitive != "grasp":
             return
         if grasp_success:
             self.edge_skip = []
         elif self._edge_chosen is not None and action == self._edge_chosen:
             self.edge_skip.append((action.row, action.col))
+
+    def forget_outcomes(self) -> None:
+        """A new scene (a reset, a new evaluation run): the selection rules' memories of failed
+        actions belong to the old one."""
+        self.edge_skip, self.no_change_skip, self._edge_chosen = [], [], None
+
+    def _skipped_rotations(self, primitive: str, rotation: int) -> list[int]:
+        """The rotations ``no_change_skip`` avoids around a failed ``rotation``: one step
+        either side, and for a grasp the same steps 180 degrees apart (the same jaw line)."""
+        k, d = self.model_cfg.num_rotations, NO_CHANGE_SKIP_ROTATIONS
+        centres = [rotation, rotation + k // 2] if primitive == "grasp" else [rotation]
+        return sorted({(c + j) % k for c in centres for j in range(-d, d + 1)})
+
+    def no_change_masks(self, maps: dict[str, torch.Tensor],
+                        masks: dict[str, torch.Tensor] | None
+                        ) -> dict[str, torch.Tensor] | None:
+        """``no_change_skip_pixels`` (an option; selection only): ``masks`` (each (H, W), or
+        None: every pixel) as (36, H, W) masks without the actions near one that failed and
+        changed nothing since the last change (:meth:`note_outcome`): the same primitive within
+        that many pixels (Chebyshev) and :meth:`_skipped_rotations`. The scene is as it was, so
+        the same action would fail again (in the logs of held-out runs, 1 % of such repeats
+        succeeded; docs/EXPERIMENTS.md section 25). None when the rule is off, nothing is
+        remembered, or it would leave no action at all (then the plain masks apply)."""
+        s = self.cfg.no_change_skip_pixels
+        if s <= 0 or not self.no_change_skip:
+            return None
+        out = {}
+        for p, m in maps.items():
+            base = (torch.ones(m.shape[-2:], dtype=torch.bool, device=m.device) if masks is None
+                    else masks[p])
+            allow = base.expand(m.shape).clone()
+            for prim, rot, row, col in self.no_change_skip:
+                if prim != p:
+                    continue
+                for r in self._skipped_rotations(prim, rot):
+                    allow[r, max(row - s, 0):row + s + 1, max(col - s, 0):col + s + 1] = False
+            out[p] = allow
+        if not any(bool(v.any()) for v in out.values()):
+            return None
+        return out
 
     def _landing_on(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """The workcell's landing check on ``height`` (None: none is set)."""
@@ -365,6 +422,9 @@ class Agent:
         explored = bool(explore and rng.random() < eps)
         self._edge_chosen = None  # set below only when edge_first overrides this selection
         if not explored:
+            skip = self.no_change_masks(maps, masks)
+            if skip is not None:  # the bootstrap's argmax may be a skipped action: search again
+                masks, greedy = skip, None
             action = greedy if greedy is not None else self.greedy(maps, masks, landing)
             if self.cfg.edge_first_pixels > 0 and "grasp" in maps:
                 greedy_action = action

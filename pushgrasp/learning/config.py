@@ -164,6 +164,12 @@ class AgentConfig:
     # next to them can knock them out; 0 = off (the paper; docs/EXPERIMENTS.md section 21)
     edge_first_pixels: int = 0
     edge_first_bonus: float = 0.5
+    # selection only, labels unchanged: after an action that failed and changed nothing (a grasp
+    # that held nothing, a push or refused action after which no change was detected), the same
+    # primitive within no_change_skip_pixels of its pixel (Chebyshev) and one rotation step of it
+    # (a grasp: also the same jaw line 180 degrees apart) is not chosen again until a change is
+    # detected or the scene is reset; 0 = off (the paper; docs/EXPERIMENTS.md section 25)
+    no_change_skip_pixels: int = 0
     # step schedule: lr * lr_decay_factor^(number of entries <= optimiser steps taken); [] = the
     # paper's constant rate
     lr_decay_at: list[int] = field(default_factory=list)
@@ -197,6 +203,10 @@ class AgentConfig:
         if isinstance(edge, bool) or not isinstance(edge, int) or edge < 0:
             raise ValueError("agent.edge_first_pixels must be a whole number of heightmap pixels "
                              f"(0: off), got {self.edge_first_pixels!r}")
+        skip = self.no_change_skip_pixels
+        if isinstance(skip, bool) or not isinstance(skip, int) or skip < 0:
+            raise ValueError("agent.no_change_skip_pixels must be a whole number of heightmap "
+                             f"pixels (0: off), got {self.no_change_skip_pixels!r}")
         bonus = self.edge_first_bonus
         if isinstance(bonus, bool) or not isinstance(bonus, (int, float)) or not bonus >= 0:
             raise ValueError("agent.edge_first_bonus must be a Q difference >= 0 (.inf: an edge "

@@ -325,6 +325,9 @@ class Trainer:
         t_perc, reason = acted.seconds_perception, acted.reset_reason
         self.no_change_streak = acted.no_change_streak
         done = reason is not None
+        agent.note_outcome(action, bool(outcome.executed and outcome.grasp_success), changed)
+        if done:
+            agent.forget_outcomes()  # a new scene follows
 
         t0 = time.perf_counter()
         # with double DQN labels the online maps of s' serve the next selection too (made
