@@ -554,3 +554,16 @@ def test_no_change_skip_works_with_object_masks_and_edge_first():
 def test_no_change_skip_refuses_bad_settings_by_name(value):
     with pytest.raises(ValueError, match="agent.no_change_skip_pixels"):
         AgentConfig(no_change_skip_pixels=value).validate()
+
+
+@pytest.mark.parametrize("r", [0, 1, 5, 25])
+def test_dilate_equals_one_square_window(r):
+    """The action masks' separable dilation gives what one (2r + 1)^2 max window gives (the
+    oracle), on random occupancy with objects at the borders."""
+    from pushgrasp.learning.agent import dilate
+
+    g = torch.Generator().manual_seed(r)
+    occ = (torch.rand(1, 1, 70, 61, generator=g) > 0.97).float()
+    occ[0, 0, 0, 0] = occ[0, 0, -1, 30] = 1.0
+    oracle = torch.nn.functional.max_pool2d(occ, 2 * r + 1, stride=1, padding=r)
+    assert torch.equal(dilate(occ, r), oracle)
