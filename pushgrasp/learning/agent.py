@@ -98,7 +98,7 @@ def huber(error: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
 def dilate(occ: torch.Tensor, r: int) -> torch.Tensor:
     """(1, 1, H, W) max over the (2r + 1)-pixel square around each pixel (Chebyshev distance r),
     as a row pass then a column pass: the same values as one square window, in 2(2r + 1)
-    comparisons a pixel instead of (2r + 1)^2 (12x faster for the push mask's r = 25)."""
+    comparisons a pixel instead of (2r + 1)^2 (15x faster for the push mask's r = 25)."""
     k = 2 * r + 1
     rows = F.max_pool2d(occ, (1, k), stride=1, padding=(0, r))
     return F.max_pool2d(rows, (k, 1), stride=1, padding=(r, 0))
@@ -387,7 +387,7 @@ class Agent:
         None: every pixel) as (36, H, W) masks without the actions near one that failed and
         changed nothing since the last change (:meth:`note_outcome`): the same primitive within
         that many pixels (Chebyshev) and :meth:`_skipped_rotations`. The scene is as it was, so
-        the same action would fail again (in the logs of held-out runs, 1 % of such repeats
+        the same action would fail again (in the logs of held-out runs, 2-6 % of such repeats
         succeeded; docs/EXPERIMENTS.md section 25). None when the rule is off, nothing is
         remembered, or it would leave no action at all (then the plain masks apply)."""
         s = self.cfg.no_change_skip_pixels
