@@ -288,6 +288,26 @@ def test_online_policy_tells_the_selection_rules_how_an_action_went_and_forgets_
     assert policy.agent.edge_skip == []
 
 
+def test_frozen_policy_tells_the_selection_rules_and_forgets_at_each_run():
+    """learn_online=false: the frozen GreedyPolicy reports outcomes to the agent as the online
+    one does, and reset() (each run's start) clears the memory, so a failure of one run does not
+    steer the next run's scene."""
+    from pushgrasp.apps.policy import GreedyPolicy
+    from pushgrasp.learning.synthetic import SyntheticWorkcell
+
+    hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
+    policy = GreedyPolicy(_online_policy(no_change_skip_pixels=2).agent)
+    a = policy(hm).action
+    policy.note_outcome(a, True, False, False)
+    assert policy.agent.no_change_skip == [(a.primitive, a.rotation, a.row, a.col)]
+    b = policy(hm).action
+    assert (b.primitive, b.rotation, b.row, b.col) != (a.primitive, a.rotation, a.row, a.col)
+    policy.reset()
+    assert policy.agent.no_change_skip == []
+    c = policy(hm).action
+    assert (c.primitive, c.rotation, c.row, c.col) == (a.primitive, a.rotation, a.row, a.col)
+
+
 def test_run_episode_reports_each_action_to_the_policy_before_it_learns():
     """run_episode calls the policy's note_outcome with (action, executed, grasp success, change
     detected) after every action the run goes on from, before learn, for a frozen policy too."""

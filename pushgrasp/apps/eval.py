@@ -230,7 +230,7 @@ def evaluate_run(cfg: DictConfig, cell: Workcell, base_case: list | None, sc: An
     process, after any earlier run."""
     cell.rng = np.random.default_rng([int(cfg.seed), run])
     reset = getattr(policy, "reset", None)
-    if reset is not None:  # an online-learning policy starts every run from the trained weights
+    if reset is not None:  # no memory of the last run (online learning: its trained weights)
         reset()
     if base_case is not None:
         cell.testcase = jittered(base_case, cell.rng, float(cfg.testcase_jitter_position),

@@ -1,8 +1,9 @@
 """The greedy policy of a training checkpoint, for evaluation (exploration off).
 
 ``greedy_policy(cfg)`` loads ``cfg.checkpoint`` (a ``checkpoint.pt`` or the run directory that
-holds one) with ``learning.agent.Agent.from_checkpoint`` and returns a function from heightmaps to
-a :class:`Decision`: the action of eq. 40 and the Q maps it came from. With
+holds one) with ``learning.agent.Agent.from_checkpoint`` and returns a :class:`GreedyPolicy`, a
+callable from heightmaps to a :class:`Decision`: the action of eq. 40 and the Q maps it came from.
+With
 ``model_from_checkpoint=true`` (default) the checkpoint's own model settings are used; otherwise
 ``cfg.model`` (e.g. to run on another device).
 
@@ -60,21 +61,42 @@ def checkpoint_file(path: str) -> str:
     return path
 
 
-class OnlineLearningPolicy:
+class GreedyPolicy:
+    """The frozen greedy policy of an agent (``learn_online=false``): ``reset()`` at the start of
+    a run, ``__call__`` to choose, ``note_outcome`` after each action the run goes on from."""
+
+    def __init__(self, agent: Any) -> None:
+        self.agent = agent
+        self._rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
+
+    def reset(self) -> None:
+        """A new run: the selection rules' memories of failed actions belong to the last one."""
+        self.agent.forget_outcomes()
+
+    def __call__(self, hm: Any) -> Decision:
+        sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False)
+        return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
+
+    def note_outcome(self, action: Any, executed: bool, grasp_success: bool,
+                     change_detected: bool) -> None:
+        """Tell the agent's selection rules how ``action`` went (``Agent.note_outcome``)."""
+        self.agent.note_outcome(action, executed and grasp_success, change_detected)
+
+
+class OnlineLearningPolicy(GreedyPolicy):
     """A greedy policy that learns from each executed action during a run (VPG's test protocol,
-    see the module doc): ``reset()`` at the start of a run, ``__call__`` to choose, ``learn`` after
-    the action when the run goes on."""
+    see the module doc): as :class:`GreedyPolicy`, and ``learn`` after the action when the run
+    goes on."""
 
     def __init__(self, agent: Any, learning_rate: float) -> None:
         import copy
 
         if not learning_rate > 0:
             raise ValueError(f"online_learning_rate must be > 0, got {learning_rate}")
-        self.agent = agent
+        super().__init__(agent)
         agent.cfg = copy.deepcopy(agent.cfg)
         agent.cfg.learning_rate, agent.cfg.lr_decay_at = float(learning_rate), []
         self._trained = {k: v.detach().clone() for k, v in agent.online.state_dict().items()}
-        self._rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
         self._maps: dict | None = None  # online maps of the current state, from the bootstrap
         self._greedy: Any = None  # the greedy action on _maps (the bootstrap's argmax)
         self.reset()
@@ -86,18 +108,13 @@ class OnlineLearningPolicy:
         a.sync_target()
         a.optimizer.state.clear()  # Agent.learn sets the rate (cfg.learning_rate) at each step
         a.updates, self._maps, self._greedy = 0, None, None
-        a.forget_outcomes()  # the selection rules' memories of failed actions belong to one run
+        super().reset()
 
     def __call__(self, hm: Any) -> Decision:
         sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False, maps=self._maps,
                                 greedy=self._greedy)
         self._maps = self._greedy = None
         return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
-
-    def note_outcome(self, action: Any, executed: bool, grasp_success: bool,
-                     change_detected: bool) -> None:
-        """Tell the agent's selection rules how ``action`` went (``Agent.note_outcome``)."""
-        self.agent.note_outcome(action, executed and grasp_success, change_detected)
 
     def learn(self, hm: Any, action: Any, executed: bool, grasp_success: bool,
               change_detected: bool, hm_next: Any, object_lost: bool = False) -> float:
@@ -152,16 +169,4 @@ def greedy_policy(cfg: DictConfig) -> Policy:
               f"{float(cfg.online_learning_rate):g}; the trained weights are restored per run",
               flush=True)
         return OnlineLearningPolicy(agent, float(cfg.online_learning_rate))
-    rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
-
-    def policy(hm: Any) -> Decision:
-        sel = agent.select(hm.color, hm.height, 0, rng, explore=False)
-        return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
-
-    def note_outcome(action: Any, executed: bool, grasp_success: bool,
-                     change_detected: bool) -> None:
-        agent.note_outcome(action, executed and grasp_success, change_detected)
-
-    policy.agent = agent  # type: ignore[attr-defined]
-    policy.note_outcome = note_outcome  # type: ignore[attr-defined]
-    return policy
+    return GreedyPolicy(agent)
