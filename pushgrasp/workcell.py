@@ -179,21 +179,28 @@ class GraspLanding:
 
     def __call__(self, height: np.ndarray) -> Callable[[int, int, int], bool]:
         from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
-        from pushgrasp.perception.grasp_opening import clear_opening, encloses_something
+        from pushgrasp.perception.grasp_opening import (
+            clear_opening,
+            encloses_something,
+            surrounded,
+        )
 
         cfg, h, ws = self.primitive, np.asarray(height), self.workspace
         full = grasp_full_opening(cfg, self.max_width)
         enclosing, both_sides = self.mode in ("enclosing", "centred"), self.mode == "centred"
+        straddle = bool(getattr(cfg, "grasp_straddle", False))
 
         def check(rotation: int, row: int, col: int) -> bool:
             theta = rotation_theta(rotation)
             tip = grasp_tip_height(cfg, float(h[row, col]))
             opening = clear_opening(h, row, col, theta, tip, ws, full, 0.0,
-                                    cfg.finger_thickness, cfg.finger_width)
+                                    cfg.finger_thickness, cfg.finger_width, straddle=straddle)
             if opening is None:
                 return False
-            return not enclosing or encloses_something(h, row, col, theta, tip, ws,
-                                                       cfg.finger_width, both_sides=both_sides)
+            if not enclosing or encloses_something(h, row, col, theta, tip, ws,
+                                                   cfg.finger_width, both_sides=both_sides):
+                return True
+            return straddle and surrounded(h, row, col, theta, tip, ws, 0.5 * opening)
 
         return check
 
@@ -414,7 +421,8 @@ class Workcell:
         width = fit_grasp_opening(np.asarray(heightmaps.height), action.row, action.col,
                                   action.theta, grasp_tip_height(cfg, z - self.workspace.z_table),
                                   self.view, grasp_full_opening(cfg, self.gripper.max_width),
-                                  cfg.grasp_clearance, cfg.finger_thickness, cfg.finger_width)
+                                  cfg.grasp_clearance, cfg.finger_thickness, cfg.finger_width,
+                                  straddle=cfg.grasp_straddle)
         return replace(cfg, grasp_width=width)
 
     def landing_rule(self) -> GraspLanding | None:

@@ -5,7 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from pushgrasp.perception.grasp_opening import clear_opening, encloses_something, fit_grasp_opening
+from pushgrasp.perception.grasp_opening import (
+    FINGER_LENGTH,
+    clear_opening,
+    encloses_something,
+    fit_grasp_opening,
+    surrounded,
+)
 from pushgrasp.workspace import Workspace
 
 WS = Workspace()  # 224 x 224 pixels of 2 mm
@@ -147,6 +153,54 @@ def test_jaw_inside_an_open_cup_encloses_nothing():
     assert w is not None and w < 0.074 - 2 * PAD_T  # the pads fit inside the cup
     assert not encloses(h, tip=cup_floor_tip)
     assert encloses(h, tip=0.09 - 0.036, col=COL + 19)  # centred on the +x wall's rim
+
+
+def cup_map(outer: float = 0.04, wall: float = 0.003, height: float = 0.08,
+            floor: float = 0.004) -> np.ndarray:
+    """A square open cup centred on the grasp point: walls ``wall`` thick around a floor."""
+    h = np.zeros(WS.shape)
+    box(h, -outer, outer, -outer, outer, height)
+    inside = np.zeros(WS.shape)
+    box(inside, -outer + wall, outer - wall, -outer + wall, outer - wall, 1.0)
+    h[inside > 0] = floor
+    return h
+
+
+def test_straddle_opens_past_the_walls_around_a_cup_floor():
+    """straddle: a jaw centred on a cup's floor (8 cm across, walls 8 cm high) takes the
+    narrowest clear opening whose pads land outside the walls (8 cm + 2 pixels), plus the
+    clearance for the fit; without it the pads fit inside; along x or along y alike."""
+    h, tip = cup_map(), 0.002
+    for theta in (0.0, math.pi / 2):
+        inside = clear_opening(h, ROW, COL, theta, tip, WS, MAX, 0.0, PAD_T, PAD_W)
+        across = clear_opening(h, ROW, COL, theta, tip, WS, MAX, 0.0, PAD_T, PAD_W,
+                               straddle=True)
+        assert inside < 0.074 - 2 * PAD_T
+        assert 0.08 <= across <= 0.08 + 2 * 0.0045
+        fitted = fit_grasp_opening(h, ROW, COL, theta, tip, WS, MAX, CLEAR, PAD_T, PAD_W,
+                                   straddle=True)
+        assert fitted == pytest.approx(min(across + 2 * CLEAR, MAX), abs=0.0045)
+    assert surrounded(h, ROW, COL, 0.0, tip, WS, 0.041)
+    assert not surrounded(h, ROW, COL, 0.0, tip, WS, 0.03)  # the walls lie further out
+
+
+def test_straddle_leaves_solid_objects_gaps_and_tall_cups_alone():
+    """straddle changes nothing where the centre line already encloses something (a cube),
+    between two blocks with a gap (walls on two sides only), or in a cup whose walls stand
+    higher above the fingertips than the finger bars reach (the housing would meet the rim)."""
+    tip = 0.002
+    pair = np.zeros(WS.shape)
+    box(pair, -0.03, -0.01, -0.03, 0.03, 0.05)
+    box(pair, 0.01, 0.03, -0.03, 0.03, 0.05)
+    tall = cup_map(height=tip + FINGER_LENGTH + 0.006)
+    for h, t in ((cube_map(), 0.014), (pair, tip), (tall, tip)):
+        plain = clear_opening(h, ROW, COL, 0.0, t, WS, MAX, 0.0, PAD_T, PAD_W)
+        assert clear_opening(h, ROW, COL, 0.0, t, WS, MAX, 0.0, PAD_T, PAD_W,
+                             straddle=True) == plain
+    assert not surrounded(pair, ROW, COL, 0.0, tip, WS, 0.05)
+    assert surrounded(tall, ROW, COL, 0.0, tip, WS, 0.041)  # refused for its height alone
+    with pytest.raises(ValueError, match="reach"):
+        surrounded(pair, ROW, COL, 0.0, tip, WS, -0.01)
 
 
 def test_encloses_names_bad_geometry():

@@ -440,6 +440,36 @@ def test_enclosing_landing_check_also_refuses_a_jaw_that_closes_on_nothing():
     assert not centred(0, 127, 112) and not centred(0, 112, 160)
 
 
+def test_straddle_lets_the_landing_check_take_a_cup_by_its_outside():
+    """primitives.grasp_straddle: a jaw centred on an open cup's floor (8 cm across, walls 6 cm
+    high, floor 5 mm) is refused by "enclosing" and "centred" (it would close on the floor);
+    with the option both take it, and the fitted opening straddles the walls (8 cm + 2 x 1 cm
+    clearance, capped at the RG2's 11 cm)."""
+    from pushgrasp.control.config import PrimitiveConfig
+
+    ws = Workspace()
+    height = np.zeros(ws.shape, np.float32)
+    height[92:132, 92:132] = 0.06
+    height[95:129, 95:129] = 0.005  # the floor inside 3 mm walls
+    gripper = FakeDevice()
+    gripper.max_width = 0.11
+    for mode in ("enclosing", "centred"):
+        for straddle in (False, True):
+            check = Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                             PrimitiveConfig(grasp_landing=mode, grasp_straddle=straddle)
+                             ).landing_check(height)
+            assert check(0, 112, 112) is straddle and check(9, 112, 112) is straddle
+    seen = []
+    cell = Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                    PrimitiveConfig(grasp_opening="fit", grasp_straddle=True),
+                    grasp_fn=lambda *a: seen.append(a[-1]) or True,
+                    heightmap_fn=lambda frame, w: hm(height))
+    cell.execute(Action("grasp", 0, 112, 112, 0.0), hm(height))
+    assert seen[0].grasp_width == pytest.approx(0.10, abs=0.0045)
+    with pytest.raises(ValueError, match="grasp_straddle"):
+        PrimitiveConfig(grasp_straddle="yes")
+
+
 def test_landing_rule_pickles_and_checks_as_the_workcell_does():
     """Workcell.landing_rule: plain data that survives pickling (the Ape-X learner gets it from
     an actor) and, on a heightmap, accepts exactly the grasps the workcell's check accepts."""

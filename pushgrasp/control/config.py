@@ -54,6 +54,12 @@ class PrimitiveConfig:
     # the paper's: docs/EXPERIMENTS.md sections 13-15.
     grasp_landing: str = "any"
     grasp_clearance: float = 0.01  # m added to each side of a fitted opening while it stays clear
+    # With a fitted opening or a landing check: a grasp point that walls surround (the floor of
+    # an open cup, the hole of a roll of tape) opens past them, as the paper's fully open jaw
+    # does, instead of closing on the floor (perception.grasp_opening.surrounded); the landing
+    # check counts such a grasp as enclosing and centred. Not the paper's (which always opens
+    # fully): docs/EXPERIMENTS.md section 26.
+    grasp_straddle: bool = False
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
     finger_width: float = 0.020  # m, an RG2 pad across the jaw axis
     grasp_force: float = 40.0  # N (RG2 3-40 N; VPG closes at full force)
@@ -125,6 +131,9 @@ def validate(cfg: PrimitiveConfig) -> None:
     if cfg.grasp_opening not in ("full", "fit"):
         raise ValueError(f"primitives.grasp_opening must be 'full' (open to grasp_width) or "
                          f"'fit' (fitted to the heightmap), got {cfg.grasp_opening!r}")
+    if not isinstance(cfg.grasp_straddle, bool):
+        raise ValueError(f"primitives.grasp_straddle must be true or false, got "
+                         f"{cfg.grasp_straddle!r}")
     if cfg.grasp_landing not in GRASP_LANDINGS:
         raise ValueError(f"primitives.grasp_landing must be 'any' (the best Q), 'clear' (only "
                          f"grasps whose pads land clear), 'enclosing' (... and centred on "

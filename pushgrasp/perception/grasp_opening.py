@@ -24,6 +24,9 @@ import numpy as np
 from pushgrasp.workspace import Workspace
 
 BLOCKING_TOLERANCE = 0.005  # m: a pixel this little above the fingertips is not in the way
+# m: the RG2's finger bars below its housing (hal.sim.model): walls taller than this above the
+# fingertips would meet the housing when the jaw straddles them
+FINGER_LENGTH = 0.085
 
 
 def _highest(height: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> float | None:
@@ -64,25 +67,31 @@ def _heightmap(height: np.ndarray, theta: float, tip_height: float) -> np.ndarra
 def fit_grasp_opening(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
                       workspace: Workspace, max_width: float, clearance: float,
                       finger_thickness: float, finger_width: float,
-                      tolerance: float = BLOCKING_TOLERANCE) -> float:
+                      tolerance: float = BLOCKING_TOLERANCE, straddle: bool = False,
+                      finger_length: float = FINGER_LENGTH) -> float:
     """Jaw opening (m) for a grasp at pixel ``(row, col)`` with the jaw along ``theta``.
 
     ``tip_height`` is the fingertips' height above the table at the bottom of the descent
     (``max(surface - grasp_depth, grasp_min_height)``). Returns ``2 * d``, where ``d`` is the
     smallest inner-face distance at which both pads are clear, moved out by up to ``clearance``
     while both stay clear; ``max_width`` if no opening up to it has both pads clear (the fully
-    open jaw, the paper's grasp)."""
+    open jaw, the paper's grasp). ``straddle``: a point inside a hollow object's walls opens past
+    them (module doc)."""
     width = clear_opening(height, row, col, theta, tip_height, workspace, max_width, clearance,
-                          finger_thickness, finger_width, tolerance)
+                          finger_thickness, finger_width, tolerance, straddle, finger_length)
     return float(max_width) if width is None else width
 
 
 def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
                   workspace: Workspace, max_width: float, clearance: float,
                   finger_thickness: float, finger_width: float,
-                  tolerance: float = BLOCKING_TOLERANCE) -> float | None:
+                  tolerance: float = BLOCKING_TOLERANCE, straddle: bool = False,
+                  finger_length: float = FINGER_LENGTH) -> float | None:
     """:func:`fit_grasp_opening`'s opening, or None where no opening up to ``max_width`` lets
-    both pads land clear (``primitives.grasp_landing=clear`` skips such grasps)."""
+    both pads land clear (``primitives.grasp_landing=clear`` skips such grasps). ``straddle``: a
+    grasp point inside a hollow object's walls takes the narrowest clear opening past them, when
+    one exists and the walls are no taller than ``finger_length`` above the fingertips (module
+    doc)."""
     h = _heightmap(height, theta, tip_height)
     for name, v in (("max_width", max_width), ("finger_thickness", finger_thickness),
                     ("finger_width", finger_width)):
@@ -106,15 +115,47 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
         return True
 
     steps = np.arange(0.0, max_width / 2 + 1e-9, res)
-    for d in steps:
-        if clear(d):
-            out = d
-            for extra in np.arange(res, clearance + 1e-9, res):
-                if d + extra > max_width / 2 or not clear(d + extra):
-                    break
-                out = d + extra
-            return float(min(max(2.0 * out, 2.0 * res), max_width))
-    return None
+    first = next((d for d in steps if clear(d)), None)
+    if first is None:
+        return None
+    d = first
+    if straddle and not encloses_something(h, row, col, theta, tip_height, workspace,
+                                           finger_width, tolerance):
+        d = next((d for d in steps[steps > first] if clear(d)
+                  and surrounded(h, row, col, theta, tip_height, workspace, d, tolerance)),
+                 first)
+        k = int(math.ceil(d / res))
+        walls = h[max(row - k, 0):row + k + 1, max(col - k, 0):col + k + 1]
+        if d > first and float(walls.max()) > tip_height + finger_length:
+            d = first  # the housing above the pads would come down on the walls' rim
+    out = d
+    for extra in np.arange(res, clearance + 1e-9, res):
+        if d + extra > max_width / 2 or not clear(d + extra):
+            break
+        out = d + extra
+    return float(min(max(2.0 * out, 2.0 * res), max_width))
+
+
+def surrounded(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
+               workspace: Workspace, reach: float, tolerance: float = BLOCKING_TOLERANCE
+               ) -> bool:
+    """Whether walls surround the grasp point within ``reach`` m: on each of the four rays
+    from it along and across the jaw, a heightmap pixel stands more than ``tolerance`` above
+    ``tip_height`` (the walls of an open cup around its floor; the gap between two blocks is
+    open along one ray). Pixels off the map count as nothing there."""
+    h = _heightmap(height, theta, tip_height)
+    if not reach >= 0:
+        raise ValueError(f"reach must be >= 0 m, got {reach}")
+    res = workspace.resolution
+    ax, across = _jaw_axes(theta)
+    steps = np.arange(0.5, reach / res + 1e-9, 0.5)[:, None]
+    centre = np.array([row + 0.5, col + 0.5])
+    limit = float(tip_height) + tolerance
+    for u in (ax, -ax, across, -across):
+        top = _highest(h, *_pixels(centre + u * steps))
+        if top is None or not top > limit:
+            return False
+    return True
 
 
 def encloses_something(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
