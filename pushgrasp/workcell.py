@@ -181,6 +181,7 @@ class GraspLanding:
         from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
         from pushgrasp.perception.grasp_opening import (
             clear_opening,
+            contact_lag,
             encloses_something,
             surrounded,
         )
@@ -189,6 +190,7 @@ class GraspLanding:
         full = grasp_full_opening(cfg, self.max_width)
         enclosing, both_sides = self.mode in ("enclosing", "centred"), self.mode == "centred"
         straddle = bool(getattr(cfg, "grasp_straddle", False))
+        max_lag = getattr(cfg, "grasp_contact_lag", None)
 
         def check(rotation: int, row: int, col: int) -> bool:
             theta = rotation_theta(rotation)
@@ -197,10 +199,13 @@ class GraspLanding:
                                     cfg.finger_thickness, cfg.finger_width, straddle=straddle)
             if opening is None:
                 return False
-            if not enclosing or encloses_something(h, row, col, theta, tip, ws,
-                                                   cfg.finger_width, both_sides=both_sides):
-                return True
-            return straddle and surrounded(h, row, col, theta, tip, ws, 0.5 * opening)
+            if enclosing and not (encloses_something(h, row, col, theta, tip, ws,
+                                                     cfg.finger_width, both_sides=both_sides)
+                                  or straddle and surrounded(h, row, col, theta, tip, ws,
+                                                             0.5 * opening)):
+                return False
+            return max_lag is None or contact_lag(h, row, col, theta, tip, ws, opening,
+                                                  cfg.finger_width) <= max_lag
 
         return check
 

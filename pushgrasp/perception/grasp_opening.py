@@ -158,6 +158,45 @@ def surrounded(height: np.ndarray, row: int, col: int, theta: float, tip_height:
     return True
 
 
+def contact_lag(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
+                workspace: Workspace, opening: float, finger_width: float,
+                tolerance: float = BLOCKING_TOLERANCE) -> float:
+    """How much further out (m) the closing pads first touch something than their middle does:
+    the larger over the two pads, each closing from ``opening / 2`` towards the grasp point.
+
+    For every line across a pad's face (``finger_width`` wide), the first contact is the
+    outermost pixel along the jaw that stands more than ``tolerance`` above ``tip_height``; the
+    pad's middle is its central half. A face the pad meets squarely gives 0; a block turned by
+    ``a`` against the pad gives about ``finger_width / 2 * tan(a)``; a jaw laid along a cup's
+    thin wall first meets the curving ring at the pad's edge, 1-1.5 cm before its middle meets
+    the wall, and such grasps slip (0 of 24 isolated ones held). ``inf`` where a pad's middle
+    meets nothing at all."""
+    h = _heightmap(height, theta, tip_height)
+    if not (finger_width > 0 and opening > 0):
+        raise ValueError(f"finger_width and opening must be > 0 m, got {finger_width}, "
+                         f"{opening}")
+    res = workspace.resolution
+    ax, across = _jaw_axes(theta)
+    along = np.arange(0.0, 0.5 * opening / res + 1e-9, 0.5)
+    aa, bb = _samples(along, finger_width, res)  # (along, across) sample offsets, pixels
+    middle = np.abs(bb[0]) <= 0.25 * finger_width / res
+    centre = np.array([row + 0.5, col + 0.5])
+    limit = float(tip_height) + tolerance
+    lag = 0.0
+    for sign in (1.0, -1.0):
+        pts = centre + sign * ax * aa[..., None] + across * bb[..., None]
+        r, c = _pixels(pts.reshape(-1, 2))
+        inside = (r >= 0) & (r < h.shape[0]) & (c >= 0) & (c < h.shape[1])
+        high = np.zeros(r.shape, dtype=bool)
+        high[inside] = h[r[inside], c[inside]] > limit
+        high = high.reshape(aa.shape)
+        first = np.where(high.any(axis=0), along[::-1][np.argmax(high[::-1], axis=0)], -np.inf)
+        if not np.isfinite(first[middle]).any():
+            return math.inf
+        lag = max(lag, float(first.max() - first[middle].max()) * res)
+    return lag
+
+
 def encloses_something(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
                        workspace: Workspace, finger_width: float,
                        tolerance: float = BLOCKING_TOLERANCE, both_sides: bool = False) -> bool:
