@@ -8,6 +8,7 @@ import pytest
 from pushgrasp.perception.grasp_opening import (
     FINGER_LENGTH,
     clear_opening,
+    contact_lag,
     encloses_something,
     fit_grasp_opening,
     surrounded,
@@ -201,6 +202,47 @@ def test_straddle_leaves_solid_objects_gaps_and_tall_cups_alone():
     assert surrounded(tall, ROW, COL, 0.0, tip, WS, 0.041)  # refused for its height alone
     with pytest.raises(ValueError, match="reach"):
         surrounded(pair, ROW, COL, 0.0, tip, WS, -0.01)
+
+
+def turned_box(half: float, height: float, degrees: float, dy: float = 0.0) -> np.ndarray:
+    """A square block ``2 * half`` across, turned by ``degrees``, centred ``dy`` m off the grasp
+    point in y."""
+    cx, cy = WS.pixel_to_xy(ROW, COL)
+    xs = WS.x_min + (np.arange(WS.shape[1]) + 0.5) * WS.resolution - cx
+    ys = WS.y_min + (np.arange(WS.shape[0]) + 0.5) * WS.resolution - cy - dy
+    x, y = np.meshgrid(xs, ys)
+    a = math.radians(degrees)
+    u, v = x * math.cos(a) + y * math.sin(a), -x * math.sin(a) + y * math.cos(a)
+    return np.where((abs(u) < half) & (abs(v) < half), height, 0.0)
+
+
+def ring(radius: float, wall: float, height: float, dy: float) -> np.ndarray:
+    """An open cup (round, floor 5 mm) centred ``dy`` m off the grasp point in y."""
+    cx, cy = WS.pixel_to_xy(ROW, COL)
+    xs = WS.x_min + (np.arange(WS.shape[1]) + 0.5) * WS.resolution - cx
+    ys = WS.y_min + (np.arange(WS.shape[0]) + 0.5) * WS.resolution - cy - dy
+    r = np.hypot(*np.meshgrid(xs, ys))
+    return np.where(r < radius - wall, 0.005, np.where(r < radius, height, 0.0))
+
+
+def test_contact_lag_is_zero_on_a_square_face_and_large_along_a_cup_wall():
+    """A pad meeting a block's face squarely lags 0; a block turned 20-30 degrees lags a pixel
+    (2 mm; only the pad's outer quarters meet the corner first); a jaw laid along a cup's thin
+    wall (grasp point on the wall, 3 mm in from its outer face) first meets the curving ring at
+    the pads' edges, at least 4 mm before their middle; a pad whose middle meets nothing: inf."""
+    assert contact_lag(cube_map(), ROW, COL, 0.0, 0.014, WS, 0.1, PAD_W) == 0.0
+    for degrees in (20.0, 30.0, 45.0):
+        lag = contact_lag(turned_box(0.025, 0.05, degrees), ROW, COL, 0.0, 0.014, WS, 0.1, PAD_W)
+        assert lag <= 0.002 + 1e-9
+    for radius in (0.03, 0.0375, 0.05):
+        wall = ring(radius, 0.006, 0.08, dy=-(radius - 0.003))
+        along = contact_lag(wall, ROW, COL, 0.0, 0.044, WS, 0.08, PAD_W)
+        across = contact_lag(wall, ROW, COL, math.pi / 2, 0.044, WS, 0.04, PAD_W)
+        assert along >= 0.004 and across <= 0.002 + 1e-9
+    beside = turned_box(0.025, 0.05, 0.0, dy=0.034)  # only the pads' outer quarters reach it
+    assert contact_lag(beside, ROW, COL, 0.0, 0.014, WS, 0.1, PAD_W) == math.inf
+    with pytest.raises(ValueError, match="opening"):
+        contact_lag(cube_map(), ROW, COL, 0.0, 0.014, WS, 0.0, PAD_W)
 
 
 def test_encloses_names_bad_geometry():
