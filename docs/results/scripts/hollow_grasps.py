@@ -4,7 +4,8 @@ inside the wall; on the wall 3 mm in from its outer face; 1 cm outside it) x (ja
 tangential), each at a seeded random bearing. Prints, per place, (landing check verdict, grasp
 success, target z, fitted opening) for every grasp.
 
-    python docs/results/scripts/hollow_grasps.py cup_medium landing_soft primitives.grasp_straddle=true
+    python docs/results/scripts/hollow_grasps.py cup_medium landing_soft \
+        primitives.grasp_straddle=true primitives.grasp_contact_lag=0.003
 """
 import math
 import os
