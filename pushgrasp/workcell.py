@@ -180,8 +180,8 @@ class GraspLanding:
     def __call__(self, height: np.ndarray) -> Callable[[int, int, int], bool]:
         from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
         from pushgrasp.perception.grasp_opening import (
+            along_thin_wall,
             clear_opening,
-            contact_lag,
             encloses_something,
             surrounded,
         )
@@ -190,7 +190,7 @@ class GraspLanding:
         full = grasp_full_opening(cfg, self.max_width)
         enclosing, both_sides = self.mode in ("enclosing", "centred"), self.mode == "centred"
         straddle = bool(getattr(cfg, "grasp_straddle", False))
-        max_lag = getattr(cfg, "grasp_contact_lag", None)
+        wall = getattr(cfg, "grasp_wall_thickness", None)
 
         def check(rotation: int, row: int, col: int) -> bool:
             theta = rotation_theta(rotation)
@@ -204,8 +204,7 @@ class GraspLanding:
                                   or straddle and surrounded(h, row, col, theta, tip, ws,
                                                              0.5 * opening)):
                 return False
-            return max_lag is None or contact_lag(h, row, col, theta, tip, ws, opening,
-                                                  cfg.finger_width) <= max_lag
+            return wall is None or not along_thin_wall(h, row, col, theta, tip, ws, wall)
 
         return check
 

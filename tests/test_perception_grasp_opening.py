@@ -7,8 +7,8 @@ import pytest
 
 from pushgrasp.perception.grasp_opening import (
     FINGER_LENGTH,
+    along_thin_wall,
     clear_opening,
-    contact_lag,
     encloses_something,
     fit_grasp_opening,
     surrounded,
@@ -225,24 +225,25 @@ def ring(radius: float, wall: float, height: float, dy: float) -> np.ndarray:
     return np.where(r < radius - wall, 0.005, np.where(r < radius, height, 0.0))
 
 
-def test_contact_lag_is_zero_on_a_square_face_and_large_along_a_cup_wall():
-    """A pad meeting a block's face squarely lags 0; a block turned 20-30 degrees lags a pixel
-    (2 mm; only the pad's outer quarters meet the corner first); a jaw laid along a cup's thin
-    wall (grasp point on the wall, 3 mm in from its outer face) first meets the curving ring at
-    the pads' edges, at least 4 mm before their middle; a pad whose middle meets nothing: inf."""
-    assert contact_lag(cube_map(), ROW, COL, 0.0, 0.014, WS, 0.1, PAD_W) == 0.0
-    for degrees in (20.0, 30.0, 45.0):
-        lag = contact_lag(turned_box(0.025, 0.05, degrees), ROW, COL, 0.0, 0.014, WS, 0.1, PAD_W)
-        assert lag <= 0.002 + 1e-9
+def test_a_jaw_laid_along_a_cup_wall_is_along_a_thin_wall_and_one_across_it_is_not():
+    """On a round cup's 6 mm rim (grasp point 3 mm in from its outer face): the jaw along the
+    rim (its tangent) lies along a thin wall, the jaw across it does not; nor does any jaw on a
+    5 cm block, turned or not, nor one whose grasp point is the cup's floor (below the tips)."""
     for radius in (0.03, 0.0375, 0.05):
-        wall = ring(radius, 0.006, 0.08, dy=-(radius - 0.003))
-        along = contact_lag(wall, ROW, COL, 0.0, 0.044, WS, 0.08, PAD_W)
-        across = contact_lag(wall, ROW, COL, math.pi / 2, 0.044, WS, 0.04, PAD_W)
-        assert along >= 0.004 and across <= 0.002 + 1e-9
-    beside = turned_box(0.025, 0.05, 0.0, dy=0.034)  # only the pads' outer quarters reach it
-    assert contact_lag(beside, ROW, COL, 0.0, 0.014, WS, 0.1, PAD_W) == math.inf
-    with pytest.raises(ValueError, match="opening"):
-        contact_lag(cube_map(), ROW, COL, 0.0, 0.014, WS, 0.0, PAD_W)
+        cup = ring(radius, 0.006, 0.08, dy=-(radius - 0.003))
+        assert along_thin_wall(cup, ROW, COL, 0.0, 0.044, WS, 0.01)
+        assert not along_thin_wall(cup, ROW, COL, math.pi / 2, 0.044, WS, 0.01)
+        assert not along_thin_wall(cup, ROW, COL, 0.0, 0.044, WS, 0.004)  # thicker than that
+    for degrees in (0.0, 20.0, 45.0):
+        for theta in (0.0, math.pi / 4, math.pi / 2):
+            assert not along_thin_wall(turned_box(0.025, 0.05, degrees), ROW, COL, theta, 0.014,
+                                       WS, 0.01)
+    floor = ring(0.0375, 0.006, 0.08, dy=0.0)
+    assert not along_thin_wall(floor, ROW, COL, 0.0, 0.002, WS, 0.01)
+    rod = turned_box(0.004, 0.01, 0.0)  # an 8 mm square peg: as wide across as along
+    assert not along_thin_wall(rod, ROW, COL, 0.0, 0.002, WS, 0.01)
+    with pytest.raises(ValueError, match="thickness"):
+        along_thin_wall(floor, ROW, COL, 0.0, 0.002, WS, 0.0)
 
 
 def test_encloses_names_bad_geometry():

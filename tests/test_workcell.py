@@ -470,8 +470,8 @@ def test_straddle_lets_the_landing_check_take_a_cup_by_its_outside():
         PrimitiveConfig(grasp_straddle="yes")
 
 
-def test_contact_lag_check_skips_a_jaw_laid_along_a_cup_wall():
-    """primitives.grasp_contact_lag=0.003: on the rim of a round cup (walls 6 mm, 8 cm high),
+def test_wall_check_skips_a_jaw_laid_along_a_cup_wall():
+    """primitives.grasp_wall_thickness=0.01: on the rim of a round cup (walls 6 mm, 8 cm high),
     a jaw across the wall (radial) is taken, one along it (tangential: the pads meet the
     curving ring with their edges) is skipped; without the option "enclosing" takes both."""
     from pushgrasp.control.config import PrimitiveConfig
@@ -484,17 +484,17 @@ def test_contact_lag_check_skips_a_jaw_laid_along_a_cup_wall():
     height = np.where(r < 0.0315, 0.005, np.where(r < 0.0375, 0.08, 0.0)).astype(np.float32)
     gripper = FakeDevice()
     gripper.max_width = 0.11
-    checks = {lag: Workcell(FakeDevice(), gripper, FakeDevice(), ws,
-                            PrimitiveConfig(grasp_landing="enclosing", grasp_contact_lag=lag)
-                            ).landing_check(height) for lag in (None, 0.003)}
+    checks = {wall: Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                             PrimitiveConfig(grasp_landing="enclosing", grasp_wall_thickness=wall)
+                             ).landing_check(height) for wall in (None, 0.01)}
     along, across = 0, 9  # rotation 0 closes along x (the wall's tangent), 9 along y
     assert checks[None](along, 112, 112) and checks[None](across, 112, 112)
-    assert not checks[0.003](along, 112, 112) and checks[0.003](across, 112, 112)
-    for bad in ({"grasp_contact_lag": -0.001}, {"grasp_contact_lag": "x"}):
-        with pytest.raises(ValueError, match="grasp_contact_lag"):
+    assert not checks[0.01](along, 112, 112) and checks[0.01](across, 112, 112)
+    for bad in ({"grasp_wall_thickness": 0.0}, {"grasp_wall_thickness": "x"}):
+        with pytest.raises(ValueError, match="grasp_wall_thickness"):
             PrimitiveConfig(grasp_landing="enclosing", **bad)
     with pytest.raises(ValueError, match="grasp_landing"):
-        PrimitiveConfig(grasp_contact_lag=0.003)  # no landing check: it would change nothing
+        PrimitiveConfig(grasp_wall_thickness=0.01)  # no landing check: it would change nothing
     with pytest.raises(ValueError, match="grasp_landing"):
         PrimitiveConfig(grasp_straddle=True)
 

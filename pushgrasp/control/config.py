@@ -60,11 +60,11 @@ class PrimitiveConfig:
     # check counts such a grasp as enclosing and centred. Not the paper's (which always opens
     # fully): docs/EXPERIMENTS.md section 26.
     grasp_straddle: bool = False
-    # With a landing check: skip a grasp whose closing pads would first touch something more
-    # than this (m) further out than their middle does (perception.grasp_opening.contact_lag):
-    # a glancing contact, as when the jaw lies along a cup's thin wall and meets the curving
-    # ring with a pad's edge. None: no such check (the paper). docs/EXPERIMENTS.md section 26.
-    grasp_contact_lag: float | None = None
+    # With a landing check: skip a grasp whose jaw lies along a wall at most this thick (m):
+    # through the grasp point the object runs no wider across the jaw, and farther along it
+    # (perception.grasp_opening.along_thin_wall; a cup's rim with the jaw along the rim slips).
+    # None: no such check (the paper). docs/EXPERIMENTS.md section 26.
+    grasp_wall_thickness: float | None = None
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
     finger_width: float = 0.020  # m, an RG2 pad across the jaw axis
     grasp_force: float = 40.0  # N (RG2 3-40 N; VPG closes at full force)
@@ -139,14 +139,14 @@ def validate(cfg: PrimitiveConfig) -> None:
     if not isinstance(cfg.grasp_straddle, bool):
         raise ValueError(f"primitives.grasp_straddle must be true or false, got "
                          f"{cfg.grasp_straddle!r}")
-    if cfg.grasp_contact_lag is not None and not (
-            isinstance(cfg.grasp_contact_lag, int | float) and math.isfinite(cfg.grasp_contact_lag)
-            and cfg.grasp_contact_lag >= 0):
-        raise ValueError(f"primitives.grasp_contact_lag must be a number >= 0 (m) or null, got "
-                         f"{cfg.grasp_contact_lag!r}")
-    if cfg.grasp_landing == "any" and (cfg.grasp_contact_lag is not None or (
+    if cfg.grasp_wall_thickness is not None and not (
+            isinstance(cfg.grasp_wall_thickness, int | float)
+            and math.isfinite(cfg.grasp_wall_thickness) and cfg.grasp_wall_thickness > 0):
+        raise ValueError(f"primitives.grasp_wall_thickness must be a number > 0 (m) or null, "
+                         f"got {cfg.grasp_wall_thickness!r}")
+    if cfg.grasp_landing == "any" and (cfg.grasp_wall_thickness is not None or (
             cfg.grasp_straddle and cfg.grasp_opening == "full")):
-        raise ValueError("primitives.grasp_contact_lag and grasp_straddle act through the "
+        raise ValueError("primitives.grasp_wall_thickness and grasp_straddle act through the "
                          "landing check (grasp_straddle also through grasp_opening=fit): with "
                          "grasp_landing=any and a full opening they would change nothing; set "
                          "grasp_landing to clear, enclosing or centred, or leave them off")

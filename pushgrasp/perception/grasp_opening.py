@@ -158,43 +158,39 @@ def surrounded(height: np.ndarray, row: int, col: int, theta: float, tip_height:
     return True
 
 
-def contact_lag(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
-                workspace: Workspace, opening: float, finger_width: float,
-                tolerance: float = BLOCKING_TOLERANCE) -> float:
-    """How much further out (m) the closing pads first touch something than their middle does:
-    the larger over the two pads, each closing from ``opening / 2`` towards the grasp point.
-
-    For every line across a pad's face (``finger_width`` wide), the first contact is the
-    outermost pixel along the jaw that stands more than ``tolerance`` above ``tip_height``; the
-    pad's middle is its central half. A face the pad meets squarely gives 0; a block turned by
-    ``a`` against the pad gives about ``finger_width / 2 * tan(a)``; a jaw laid along a cup's
-    thin wall first meets the curving ring at the pad's edge, 1-1.5 cm before its middle meets
-    the wall, and such grasps slip (0 of 24 isolated ones held). ``inf`` where a pad's middle
-    meets nothing at all."""
+def along_thin_wall(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
+                    workspace: Workspace, thickness: float, reach: float = 0.055,
+                    tolerance: float = BLOCKING_TOLERANCE) -> bool:
+    """Whether the jaw lies along a thin wall: through the grasp point, what stands more than
+    ``tolerance`` above ``tip_height`` runs at most ``thickness`` m across the jaw but farther
+    along it (each run followed out to ``reach`` m either way). A jaw laid along a cup's 6 mm
+    wall closes on the ring's curve with its pads' edges and slips (0 of 24 isolated such grasps
+    held); one across the wall pinches it (24 of 24). False where the grasp point itself stands
+    no higher than that (a floor, the table)."""
     h = _heightmap(height, theta, tip_height)
-    if not (finger_width > 0 and opening > 0):
-        raise ValueError(f"finger_width and opening must be > 0 m, got {finger_width}, "
-                         f"{opening}")
+    if not (thickness > 0 and reach > 0):
+        raise ValueError(f"thickness and reach must be > 0 m, got {thickness}, {reach}")
     res = workspace.resolution
-    ax, across = _jaw_axes(theta)
-    along = np.arange(0.0, 0.5 * opening / res + 1e-9, 0.5)
-    aa, bb = _samples(along, finger_width, res)  # (along, across) sample offsets, pixels
-    middle = np.abs(bb[0]) <= 0.25 * finger_width / res
-    centre = np.array([row + 0.5, col + 0.5])
     limit = float(tip_height) + tolerance
-    lag = 0.0
-    for sign in (1.0, -1.0):
-        pts = centre + sign * ax * aa[..., None] + across * bb[..., None]
-        r, c = _pixels(pts.reshape(-1, 2))
-        inside = (r >= 0) & (r < h.shape[0]) & (c >= 0) & (c < h.shape[1])
-        high = np.zeros(r.shape, dtype=bool)
-        high[inside] = h[r[inside], c[inside]] > limit
-        high = high.reshape(aa.shape)
-        first = np.where(high.any(axis=0), along[::-1][np.argmax(high[::-1], axis=0)], -np.inf)
-        if not np.isfinite(first[middle]).any():
-            return math.inf
-        lag = max(lag, float(first.max() - first[middle].max()) * res)
-    return lag
+    centre = np.array([row + 0.5, col + 0.5])
+    if not 0 <= row < h.shape[0] or not 0 <= col < h.shape[1] or not h[row, col] > limit:
+        return False
+    steps = np.arange(0.5, reach / res + 1e-9, 0.5)
+
+    def run(u: np.ndarray) -> float:
+        """Length (m) of the unbroken run of high pixels through the grasp point along +-u."""
+        total = 0.0
+        for sign in (1.0, -1.0):
+            r, c = _pixels(centre + sign * u * steps[:, None])
+            inside = (r >= 0) & (r < h.shape[0]) & (c >= 0) & (c < h.shape[1])
+            high = np.zeros(len(steps), dtype=bool)
+            high[inside] = h[r[inside], c[inside]] > limit
+            total += (np.argmin(high) if not high.all() else len(steps)) * 0.5 * res
+        return total
+
+    ax, across = _jaw_axes(theta)
+    wide = run(across)
+    return wide <= thickness and run(ax) > wide
 
 
 def encloses_something(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,

@@ -5,7 +5,7 @@ tangential), each at a seeded random bearing. Prints, per place, (landing check 
 success, target z, fitted opening) for every grasp.
 
     python docs/results/scripts/hollow_grasps.py cup_medium landing_soft \
-        primitives.grasp_straddle=true primitives.grasp_contact_lag=0.003
+        primitives.grasp_straddle=true primitives.grasp_wall_thickness=0.015
 """
 import math
 import os

@@ -11,7 +11,7 @@ grasp_opening: full        # full: open to grasp_width (paper); fit: just clear 
 grasp_landing: any         # any: greedy grasp = best Q (paper); clear: best Q whose pads land clear; enclosing: ... and centred on something; centred: ... on both sides of the grasp point
 grasp_clearance: 0.01      # m per side added to a fitted opening while it stays clear
 grasp_straddle: false      # true: a grasp point inside walls (an open cup's floor) opens past them (fit / landing check)
-grasp_contact_lag: null    # m: the landing check skips grasps whose pads touch this much further out than their middle
+grasp_wall_thickness: null # m: the landing check skips grasps whose jaw lies along a wall this thin (a cup's rim)
 finger_thickness: 0.010    # m, RG2 pad along the jaw (fitted opening)
 finger_width: 0.020        # m, RG2 pad across the jaw
 grasp_force: 40.0
