@@ -121,9 +121,8 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
     d = first
     if straddle and not encloses_something(h, row, col, theta, tip_height, workspace,
                                            finger_width, tolerance):
-        d = next((d for d in steps[steps > first] if clear(d)
-                  and surrounded(h, row, col, theta, tip_height, workspace, d, tolerance)),
-                 first)
+        need = walls_reach(h, row, col, theta, tip_height, workspace, max_width / 2, tolerance)
+        d = next((d for d in steps[steps > first] if d + 1e-9 * res >= need and clear(d)), first)
         k = int(math.ceil(d / res))
         walls = h[max(row - k, 0):row + k + 1, max(col - k, 0):col + k + 1]
         if d > first and float(walls.max()) > tip_height + finger_length:
@@ -136,6 +135,33 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
     return float(min(max(2.0 * out, 2.0 * res), max_width))
 
 
+def walls_reach(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
+                workspace: Workspace, reach: float, tolerance: float = BLOCKING_TOLERANCE
+                ) -> float:
+    """How far (m) from the grasp point walls stand on all four rays along and across the jaw:
+    the farthest of the four nearest pixels more than ``tolerance`` above ``tip_height``,
+    looking out to ``reach``; ``inf`` where a ray meets none (pixels off the map count as
+    nothing there)."""
+    h = _heightmap(height, theta, tip_height)
+    if not reach >= 0:
+        raise ValueError(f"reach must be >= 0 m, got {reach}")
+    res = workspace.resolution
+    ax, across = _jaw_axes(theta)
+    steps = np.arange(0.5, reach / res + 1e-9, 0.5)
+    centre = np.array([row + 0.5, col + 0.5])
+    limit = float(tip_height) + tolerance
+    far = 0.0
+    for u in (ax, -ax, across, -across):
+        r, c = _pixels(centre + u * steps[:, None])
+        inside = (r >= 0) & (r < h.shape[0]) & (c >= 0) & (c < h.shape[1])
+        high = np.zeros(len(steps), dtype=bool)
+        high[inside] = h[r[inside], c[inside]] > limit
+        if not high.any():
+            return math.inf
+        far = max(far, float(steps[np.argmax(high)]))
+    return far * res
+
+
 def surrounded(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
                workspace: Workspace, reach: float, tolerance: float = BLOCKING_TOLERANCE
                ) -> bool:
@@ -143,19 +169,8 @@ def surrounded(height: np.ndarray, row: int, col: int, theta: float, tip_height:
     from it along and across the jaw, a heightmap pixel stands more than ``tolerance`` above
     ``tip_height`` (the walls of an open cup around its floor; the gap between two blocks is
     open along one ray). Pixels off the map count as nothing there."""
-    h = _heightmap(height, theta, tip_height)
-    if not reach >= 0:
-        raise ValueError(f"reach must be >= 0 m, got {reach}")
-    res = workspace.resolution
-    ax, across = _jaw_axes(theta)
-    steps = np.arange(0.5, reach / res + 1e-9, 0.5)[:, None]
-    centre = np.array([row + 0.5, col + 0.5])
-    limit = float(tip_height) + tolerance
-    for u in (ax, -ax, across, -across):
-        top = _highest(h, *_pixels(centre + u * steps))
-        if top is None or not top > limit:
-            return False
-    return True
+    return walls_reach(height, row, col, theta, tip_height, workspace, reach,
+                       tolerance) <= reach + 1e-9 * workspace.resolution
 
 
 def along_thin_wall(height: np.ndarray, row: int, col: int, theta: float, tip_height: float,
