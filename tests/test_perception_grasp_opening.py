@@ -12,6 +12,7 @@ from pushgrasp.perception.grasp_opening import (
     encloses_something,
     fit_grasp_opening,
     surrounded,
+    walls_reach,
 )
 from pushgrasp.workspace import Workspace
 
@@ -183,6 +184,8 @@ def test_straddle_opens_past_the_walls_around_a_cup_floor():
         assert fitted == pytest.approx(min(across + 2 * CLEAR, MAX), abs=0.0045)
     assert surrounded(h, ROW, COL, 0.0, tip, WS, 0.041)
     assert not surrounded(h, ROW, COL, 0.0, tip, WS, 0.03)  # the walls lie further out
+    assert walls_reach(h, ROW, COL, 0.0, tip, WS, MAX / 2) == pytest.approx(0.037, abs=0.0025)
+    assert walls_reach(cube_map(), ROW, COL + 40, 0.0, tip, WS, MAX / 2) == math.inf
 
 
 def test_straddle_leaves_solid_objects_gaps_and_tall_cups_alone():
