@@ -13,6 +13,16 @@ pixel under it stands more than ``tolerance`` above the fingertips at the bottom
 pixels outside the heightmap count as clear (nothing is known there). A jaw *encloses* something
 when a pixel on its centre line between the pads stands more than ``tolerance`` above the
 fingertips: a jaw centred on nothing (bare table, the floor of an open cup) rarely grasps.
+
+A *hollow* object (an open cup, a bowl, a roll of tape) seen from above is a ring of walls
+around a floor that stands below that limit: a jaw centred on it lands clear at once, inside the
+walls, and closes on nothing, while the paper's fully open jaw straddles the walls and holds it
+(8 of 8 centre grasps of a 7.5 cm cup alone; docs/EXPERIMENTS.md section 26). With ``straddle``,
+a grasp point that its centre line does not enclose but that walls *surround* (something above
+the limit on each ray from it along and across the jaw) takes the narrowest clear opening past
+those walls, if they stand no higher above the fingertips than the finger bars reach (taller,
+and the housing comes down on the rim). ``along_thin_wall`` finds the opposite failure: a jaw
+laid along a thin wall, whose pads meet the curving ring with their edges and slip.
 """
 
 from __future__ import annotations
@@ -52,6 +62,17 @@ def _jaw_axes(theta: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _pixels(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.floor(points[:, 0]).astype(int), np.floor(points[:, 1]).astype(int)
+
+
+def _high_along_ray(h: np.ndarray, centre: np.ndarray, direction: np.ndarray,
+                    steps: np.ndarray, limit: float) -> np.ndarray:
+    """For each step (pixels) out from ``centre`` along ``direction``: whether the pixel there
+    stands above ``limit`` (pixels off the map: False)."""
+    r, c = _pixels(centre + direction * steps[:, None])
+    inside = (r >= 0) & (r < h.shape[0]) & (c >= 0) & (c < h.shape[1])
+    high = np.zeros(len(steps), dtype=bool)
+    high[inside] = h[r[inside], c[inside]] > limit
+    return high
 
 
 def _heightmap(height: np.ndarray, theta: float, tip_height: float) -> np.ndarray:
@@ -122,11 +143,13 @@ def clear_opening(height: np.ndarray, row: int, col: int, theta: float, tip_heig
     if straddle and not encloses_something(h, row, col, theta, tip_height, workspace,
                                            finger_width, tolerance):
         need = walls_reach(h, row, col, theta, tip_height, workspace, max_width / 2, tolerance)
-        d = next((d for d in steps[steps > first] if d + 1e-9 * res >= need and clear(d)), first)
-        k = int(math.ceil(d / res))
-        walls = h[max(row - k, 0):row + k + 1, max(col - k, 0):col + k + 1]
-        if d > first and float(walls.max()) > tip_height + finger_length:
-            d = first  # the housing above the pads would come down on the walls' rim
+        past = next((e for e in steps[steps > first] if e + 1e-9 * res >= need and clear(e)),
+                    None)
+        if past is not None:
+            k = int(math.ceil(past / res))
+            walls = h[max(row - k, 0):row + k + 1, max(col - k, 0):col + k + 1]
+            if float(walls.max()) <= tip_height + finger_length:  # else the housing meets the rim
+                d = past
     out = d
     for extra in np.arange(res, clearance + 1e-9, res):
         if d + extra > max_width / 2 or not clear(d + extra):
@@ -152,10 +175,7 @@ def walls_reach(height: np.ndarray, row: int, col: int, theta: float, tip_height
     limit = float(tip_height) + tolerance
     far = 0.0
     for u in (ax, -ax, across, -across):
-        r, c = _pixels(centre + u * steps[:, None])
-        inside = (r >= 0) & (r < h.shape[0]) & (c >= 0) & (c < h.shape[1])
-        high = np.zeros(len(steps), dtype=bool)
-        high[inside] = h[r[inside], c[inside]] > limit
+        high = _high_along_ray(h, centre, u, steps, limit)
         if not high.any():
             return math.inf
         far = max(far, float(steps[np.argmax(high)]))
@@ -196,11 +216,8 @@ def along_thin_wall(height: np.ndarray, row: int, col: int, theta: float, tip_he
         """Length (m) of the unbroken run of high pixels through the grasp point along +-u."""
         total = 0.0
         for sign in (1.0, -1.0):
-            r, c = _pixels(centre + sign * u * steps[:, None])
-            inside = (r >= 0) & (r < h.shape[0]) & (c >= 0) & (c < h.shape[1])
-            high = np.zeros(len(steps), dtype=bool)
-            high[inside] = h[r[inside], c[inside]] > limit
-            total += (np.argmin(high) if not high.all() else len(steps)) * 0.5 * res
+            high = _high_along_ray(h, centre, sign * u, steps, limit)
+            total += (len(steps) if high.all() else int(np.argmin(high))) * 0.5 * res
         return total
 
     ax, across = _jaw_axes(theta)
