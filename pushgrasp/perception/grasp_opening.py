@@ -199,9 +199,9 @@ def along_thin_wall(height: np.ndarray, row: int, col: int, theta: float, tip_he
     """Whether the jaw lies along a thin wall: through the grasp point, what stands more than
     ``tolerance`` above ``tip_height`` runs at most ``thickness`` m across the jaw but farther
     along it (each run followed out to ``reach`` m either way). A jaw laid along a cup's 6 mm
-    wall closes on the ring's curve with its pads' edges and slips (0 of 20 isolated such grasps
-    held, five hollow shapes); one across the wall pinches it (20 of 20). False where the grasp point itself stands
-    no higher than that (a floor, the table)."""
+    wall closes on the ring's curve with its pads' edges and slips (0 of 20 isolated such
+    grasps held, five hollow shapes); one across the wall pinches it (20 of 20). False where the
+    grasp point itself stands no higher than that (a floor, the table)."""
     h = _heightmap(height, theta, tip_height)
     if not (thickness > 0 and reach > 0):
         raise ValueError(f"thickness and reach must be > 0 m, got {thickness}, {reach}")
