@@ -189,14 +189,14 @@ class GraspLanding:
         cfg, h, ws = self.primitive, np.asarray(height), self.workspace
         full = grasp_full_opening(cfg, self.max_width)
         enclosing, both_sides = self.mode in ("enclosing", "centred"), self.mode == "centred"
-        straddle = bool(getattr(cfg, "grasp_straddle", False))
-        wall = getattr(cfg, "grasp_wall_thickness", None)
+        straddle, wall = cfg.grasp_straddle, cfg.grasp_wall_thickness
 
         def check(rotation: int, row: int, col: int) -> bool:
             theta = rotation_theta(rotation)
             tip = grasp_tip_height(cfg, float(h[row, col]))
             opening = clear_opening(h, row, col, theta, tip, ws, full, 0.0,
-                                    cfg.finger_thickness, cfg.finger_width, straddle=straddle)
+                                    cfg.finger_thickness, cfg.finger_width, straddle=straddle,
+                                    finger_length=cfg.finger_length)
             if opening is None:
                 return False
             if enclosing and not (encloses_something(h, row, col, theta, tip, ws,
@@ -426,7 +426,7 @@ class Workcell:
                                   action.theta, grasp_tip_height(cfg, z - self.workspace.z_table),
                                   self.view, grasp_full_opening(cfg, self.gripper.max_width),
                                   cfg.grasp_clearance, cfg.finger_thickness, cfg.finger_width,
-                                  straddle=cfg.grasp_straddle)
+                                  straddle=cfg.grasp_straddle, finger_length=cfg.finger_length)
         return replace(cfg, grasp_width=width)
 
     def landing_rule(self) -> GraspLanding | None:

@@ -466,8 +466,16 @@ def test_straddle_lets_the_landing_check_take_a_cup_by_its_outside():
                     heightmap_fn=lambda frame, w: hm(height))
     cell.execute(Action("grasp", 0, 112, 112, 0.0), hm(height))
     assert seen[0].grasp_width == pytest.approx(0.10, abs=0.0045)
+    # primitives.finger_length reaches the check: bars shorter than the 6 cm walls (above the
+    # 2 mm fingertips) would bring the housing down on the rim, so no straddle
+    short = Workcell(FakeDevice(), gripper, FakeDevice(), ws,
+                     PrimitiveConfig(grasp_landing="enclosing", grasp_straddle=True,
+                                     finger_length=0.05)).landing_check(height)
+    assert short(0, 112, 112) is False
     with pytest.raises(ValueError, match="grasp_straddle"):
         PrimitiveConfig(grasp_straddle="yes")
+    with pytest.raises(ValueError, match="finger_length"):
+        PrimitiveConfig(finger_length=0.0)
 
 
 def test_wall_check_skips_a_jaw_laid_along_a_cup_wall():

@@ -67,6 +67,9 @@ class PrimitiveConfig:
     grasp_wall_thickness: float | None = None
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
     finger_width: float = 0.020  # m, an RG2 pad across the jaw axis
+    # m, the RG2's finger bars below its housing: a straddled wall taller than this above the
+    # fingertips would meet the housing (grasp_straddle)
+    finger_length: float = 0.085
     grasp_force: float = 40.0  # N (RG2 3-40 N; VPG closes at full force)
     # Eq. 42: success if the finger gap after the lift exceeds this (antipodal distance, m).
     grasp_success_width: float = 0.005
@@ -155,11 +158,11 @@ def validate(cfg: PrimitiveConfig) -> None:
                          f"grasps whose pads land clear), 'enclosing' (... and centred on "
                          f"something) or 'centred' (... on both sides of the grasp point), got "
                          f"{cfg.grasp_landing!r}")
-    for name, low in (("grasp_clearance", 0.0), ("finger_thickness", 1e-4),
-                      ("finger_width", 1e-4)):
+    for name, low, high in (("grasp_clearance", 0.0, 0.1), ("finger_thickness", 1e-4, 0.1),
+                            ("finger_width", 1e-4, 0.1), ("finger_length", 1e-4, 0.3)):
         v = getattr(cfg, name)
-        if not (isinstance(v, int | float) and math.isfinite(v) and low <= v <= 0.1):
-            raise ValueError(f"primitives.{name} must be a number of metres in [{low}, 0.1], "
+        if not (isinstance(v, int | float) and math.isfinite(v) and low <= v <= high):
+            raise ValueError(f"primitives.{name} must be a number of metres in [{low}, {high}], "
                              f"got {v!r}")
     if cfg.home_joints is not None and len(cfg.home_joints) != 6:
         raise ValueError(f"primitives.home_joints needs 6 joint angles (rad) or null, "

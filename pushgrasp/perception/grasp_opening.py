@@ -34,7 +34,8 @@ import numpy as np
 from pushgrasp.workspace import Workspace
 
 BLOCKING_TOLERANCE = 0.005  # m: a pixel this little above the fingertips is not in the way
-# m: the RG2's finger bars below its housing (hal.sim.model): walls taller than this above the
+# m: the RG2's finger bars below its housing (hal.sim.model), the default of
+# ``primitives.finger_length``, which the workcell passes: walls taller than this above the
 # fingertips would meet the housing when the jaw straddles them
 FINGER_LENGTH = 0.085
 

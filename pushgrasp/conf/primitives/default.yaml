@@ -14,6 +14,7 @@ grasp_straddle: false      # true: a grasp point inside walls (an open cup's flo
 grasp_wall_thickness: null # m: the landing check skips grasps whose jaw lies along a wall this thin (a cup's rim)
 finger_thickness: 0.010    # m, RG2 pad along the jaw (fitted opening)
 finger_width: 0.020        # m, RG2 pad across the jaw
+finger_length: 0.085       # m, RG2 finger bars below the housing (a straddled wall must be lower)
 grasp_force: 40.0
 grasp_success_width: 0.005 # eq. 42 antipodal-distance threshold (m)
 push_length: 0.10          # paper: 10 cm
