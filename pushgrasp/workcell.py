@@ -216,7 +216,8 @@ class Workcell:
     ``testcase`` (a list of ``hal.sim.objects.ObjectSpec``) makes ``reset()`` reload a test case
     instead of dropping ``n_objects`` random training blocks (the paper trains with 10);
     ``shapes`` drops those library shapes instead (``resting``: upright at random yaws);
-    ``border_share`` of them start at the workspace border (``scenario.border_share``).
+    ``border_share`` of them start at the workspace border (``scenario.border_share``);
+    ``layout="packed"`` places them in clusters packed 2 mm apart (``scenario.layout``).
     """
 
     def __init__(self, arm: Arm, gripper: Gripper, camera: Camera, workspace: Workspace,
@@ -226,7 +227,8 @@ class Workcell:
                  grasp_fn: Callable | None = None,
                  manual_reset: Callable[[str], Any] | None = None,
                  shapes: Sequence[str] | None = None, resting: bool = False,
-                 border_share: float = 0.0, border_band: float = 0.03) -> None:
+                 border_share: float = 0.0, border_band: float = 0.03,
+                 layout: str = "drop") -> None:
         self.arm, self.gripper, self.camera = arm, gripper, camera
         self.workspace = workspace
         self.primitive_cfg = primitive_cfg
@@ -242,6 +244,9 @@ class Workcell:
         self.shapes = tuple(shapes) if shapes is not None else None
         self.resting = bool(resting)
         self.border_share, self.border_band = float(border_share), float(border_band)
+        if layout not in ("drop", "packed"):
+            raise ValueError(f"layout must be 'drop' or 'packed', got {layout!r}")
+        self.layout = layout
         self.rng = np.random.default_rng(seed)
         self._heightmap_fn = heightmap_fn or _default_heightmaps
         self._push_fn = push_fn or _default_push
@@ -387,6 +392,8 @@ class Workcell:
                 drop["resting"] = True
             if self.border_share:
                 drop.update(border_share=self.border_share, border_band=self.border_band)
+            if self.layout != "drop":
+                drop["layout"] = self.layout
             self.scene.reset(int(n_objects or self.n_objects), rng=self.rng, **drop)
         self._expected = int(self.scene.count_in_workspace())
 

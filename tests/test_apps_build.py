@@ -1,5 +1,6 @@
 """The apps build the workcell from config alone: robot=sim or robot=real, random or test case."""
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_module
 
@@ -117,3 +118,39 @@ def test_scenario_border_share_reaches_the_drop_and_bad_values_are_refused(cfgs)
         ScenarioConfig(name="x", border_share=2.0)
     with pytest.raises(ValueError, match=r"scenario.border_band must be in \(0, 0.1\] m"):
         ScenarioConfig(name="x", border_band=0.5)
+
+
+def test_scenario_layout_packed_places_packed_clusters_and_bad_values_are_refused(cfgs):
+    """``scenario=train scenario.layout=packed``: a reset places the 10 blocks in packed grids
+    that stay in the workspace as they settle; the real robot and other shape sets refuse it."""
+    import dataclasses
+
+    import mujoco
+
+    sc = dataclasses.replace(load_scenario("train"), layout="packed")
+    cell = build_workcell(cfgs["sim"], sc, seed=2)
+    cell.reset()
+    scene = cell.scene
+    assert len(scene.objects) == 10 and scene.count_in_workspace() == 10
+    m, d = scene._world.model, scene._world.data
+    geoms = {o.name: range(m.body_geomadr[o.body_id], m.body_geomadr[o.body_id]
+                           + m.body_geomnum[o.body_id]) for o in scene.objects}
+    fromto = np.zeros(6)
+
+    def distance(a, b):
+        return min(mujoco.mj_geomDistance(m, d, g, h, 0.05, fromto)
+                   for g in geoms[a] for h in geoms[b])
+
+    names = list(geoms)
+    nearest = [min(distance(a, b) for b in names if b != a) for a in names]
+    # most blocks settle within 5 mm of a neighbour (9 here; VPG's drop with this seed: 2, and
+    # 0-7 over seeds 2-7)
+    assert sum(x < 0.005 for x in nearest) >= 8
+    with pytest.raises(ValueError, match="layout=packed, which places objects in the sim"):
+        build_workcell(cfgs["real"], sc, seed=0)
+    with pytest.raises(ValueError, match="scenario.layout must be drop|packed"):
+        ScenarioConfig(name="x", layout="grid")
+    with pytest.raises(ValueError, match="scenario.layout=packed packs blocks"):
+        ScenarioConfig(name="x", layout="packed", shapes="mixed")
+    with pytest.raises(ValueError, match="layout must be 'drop' or 'packed'"):
+        scene.reset(3, layout="pile")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import mujoco
@@ -250,3 +251,74 @@ def test_border_share_puts_that_share_of_objects_at_the_edge():
     with pytest.raises(ValueError, match="border_band must be in"):
         O.random_training_specs(4, np.random.default_rng(0), ws, border_share=0.5,
                                 border_band=0.0)
+
+
+def _footprint(spec) -> np.ndarray:
+    """The corners (4, 2) of a block's footprint at its resting pose turned by its yaw."""
+    hx, hy, _ = O.SHAPES[spec.shape].half_extents
+    c, s = math.cos(spec.euler[2]), math.sin(spec.euler[2])
+    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+    return local @ np.array([[c, s], [-s, c]]) + np.array(spec.position[:2])
+
+
+def _root(parent: list[int], i: int) -> int:
+    while parent[i] != i:
+        i = parent[i]
+    return i
+
+
+def _separation(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest gap between two convex polygons along their edge normals (> 0: apart; the
+    exact distance for two rectangles side by side at one yaw)."""
+    best = -np.inf
+    for poly in (a, b):
+        for k in range(len(poly)):
+            e = poly[(k + 1) % len(poly)] - poly[k]
+            n = np.array([-e[1], e[0]]) / np.linalg.norm(e)
+            pa, pb = a @ n, b @ n
+            best = max(best, pb.min() - pa.max(), pa.min() - pb.max())
+    return float(best)
+
+
+def test_packed_layout_packs_grids_2mm_apart_inside_the_workspace():
+    """``random_packed_specs``: every footprint lies 5 cm inside the workspace, none overlaps
+    another; objects 2 mm apart form same-shape, same-yaw grids, and different grids stay at
+    least 1 cm apart."""
+    ws = Workspace()
+    sizes = []
+    for seed in range(12):
+        specs = O.random_packed_specs(10, np.random.default_rng(seed), ws)
+        assert len(specs) == 10 and all(s.euler[:2] == (0.0, 0.0) for s in specs)
+        feet = [_footprint(s) for s in specs]
+        lo, hi = np.array([ws.x_min, ws.y_min]) + 0.05, np.array([ws.x_max, ws.y_max]) - 0.05
+        for s, f in zip(specs, feet, strict=True):
+            assert np.all(f.min(axis=0) >= lo - 1e-9) and np.all(f.max(axis=0) <= hi + 1e-9)
+            # resting on the table, 1 mm above it
+            assert s.position[2] == pytest.approx(O.SHAPES[s.shape].half_extents[2] + 0.001)
+        parent = list(range(10))
+        root = functools.partial(_root, parent)
+        seps = {}
+        for i in range(10):
+            for j in range(i + 1, 10):
+                seps[i, j] = sep = _separation(feet[i], feet[j])
+                assert sep >= 0.002 - 1e-9  # nothing overlaps, nothing closer than the gap
+                if abs(sep - 0.002) < 1e-9:
+                    assert specs[i].shape == specs[j].shape
+                    assert specs[i].euler[2] == specs[j].euler[2]
+                    parent[root(i)] = root(j)
+        for (i, j), sep in seps.items():
+            if root(i) != root(j):
+                assert sep >= 0.01 - 1e-9
+        groups = [sum(root(i) == r for i in range(10)) for r in set(map(root, range(10)))]
+        sizes += groups
+    # grids from single objects to 3 x 3 are drawn
+    assert min(sizes) == 1 and max(sizes) >= 6 and sum(g >= 4 for g in sizes) >= 5
+    # seeded: the same draw twice
+    assert (O.random_packed_specs(10, np.random.default_rng(4), ws)
+            == O.random_packed_specs(10, np.random.default_rng(4), ws))
+    with pytest.raises(ValueError, match="no room for 60 packed objects"):
+        O.random_packed_specs(60, np.random.default_rng(0), ws)
+    with pytest.raises(ValueError, match=r"packed gap must be in \[0, 0.02\] m"):
+        O.random_packed_specs(4, np.random.default_rng(0), ws, gap=-0.001)
+    with pytest.raises(ValueError, match="unknown object shape 'ball'"):
+        O.random_packed_specs(4, np.random.default_rng(0), ws, shapes=("ball",))

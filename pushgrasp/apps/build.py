@@ -79,6 +79,10 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
         raise ValueError(f"scenario {scenario.name!r} sets border_share={scenario.border_share}, "
                          f"which drops objects in the simulation (robot=sim); on the real robot "
                          f"place them by hand and leave scenario.border_share at 0")
+    if scenario.layout != "drop" and getattr(world, "scene", None) is None:
+        raise ValueError(f"scenario {scenario.name!r} sets layout={scenario.layout}, which "
+                         f"places objects in the simulation (robot=sim); on the real robot "
+                         f"pack them by hand and leave scenario.layout=drop")
     shapes = None
     if scenario.kind == ScenarioKind.random and (scenario.shapes != "blocks"
                                                  or scenario.orientation != "random"):
@@ -97,7 +101,8 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
                     heightmap_fn=functools.partial(heightmaps, fill=fill),
                     manual_reset=input if robot_backend(cfg) == "real" else None,
                     shapes=shapes, resting=scenario.orientation == "resting",
-                    border_share=scenario.border_share, border_band=scenario.border_band)
+                    border_share=scenario.border_share, border_band=scenario.border_band,
+                    layout=scenario.layout)
 
 
 def load_scenario(name: str) -> ScenarioConfig:

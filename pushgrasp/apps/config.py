@@ -81,6 +81,9 @@ class ScenarioConfig:
     # centre within border_band m of the workspace edge, where evaluation loses objects
     border_share: float = 0.0
     border_band: float = 0.03
+    # random, a training option (drop: VPG's): packed places the objects in clusters of one
+    # block shape packed 2 mm apart, grids of 1 x 1 to 3 x 3 (a scene that calls for pushes)
+    layout: str = "drop"
 
     def __post_init__(self) -> None:
         if self.kind == ScenarioKind.random and self.n_objects < 1:
@@ -95,6 +98,13 @@ class ScenarioConfig:
         if not 0.0 < self.border_band <= 0.1:
             raise ValueError(f"scenario.border_band must be in (0, 0.1] m (how far inside the "
                              f"edge a border object's centre starts), got {self.border_band}")
+        if self.layout not in ("drop", "packed"):
+            raise ValueError(f"scenario.layout must be drop|packed, got {self.layout!r}")
+        if self.layout == "packed" and (self.shapes != "blocks" or self.border_share
+                                        or self.orientation != "random"):
+            raise ValueError("scenario.layout=packed packs blocks at their resting poses: "
+                             "leave scenario.shapes=blocks, scenario.orientation=random and "
+                             "scenario.border_share=0")
         if self.orientation not in ("random", "resting"):
             raise ValueError(f"scenario.orientation must be random|resting, got "
                              f"{self.orientation!r}")

@@ -620,6 +620,119 @@ def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace
     return specs
 
 
+# grid shapes (rows, columns) a packed cluster is drawn from, uniformly among those that fit
+PACKED_GRIDS: tuple[tuple[int, int], ...] = ((1, 1), (1, 2), (2, 1), (2, 2), (1, 3), (3, 1),
+                                             (2, 3), (3, 2), (3, 3))
+
+
+def random_packed_specs(n: int, rng: np.random.Generator, workspace: Workspace | None = None,
+                        *, shapes: Sequence[str] = TRAINING_SHAPES, gap: float = 0.002,
+                        margin: float = 0.05, cluster_gap: float = 0.01,
+                        max_side: float = 0.16, tries: int = 200) -> list[ObjectSpec]:
+    """``n`` objects packed ``gap`` apart in clusters: a scene that calls for pushes.
+
+    A training layout of this project (``scenario.layout=packed``; not VPG's drop, after which
+    about a third of the blocks touch another). Each cluster is a grid of one shape, drawn
+    uniformly from ``shapes``, at its resting pose (every block's identity pose), its cells
+    the shape's footprint plus ``gap``; its ``(rows, columns)`` uniform among ``PACKED_GRIDS``
+    that need at most the objects left and span at most ``max_side`` each way (a 1 x 1 cluster
+    is an isolated object), turned by a uniform yaw and centred uniformly where its rectangle
+    lies ``margin`` inside the workspace and ``cluster_gap`` from every earlier cluster's. The
+    objects start 1 mm above the table at exact poses: the scene places them, it does not drop
+    them. A cluster with no room in ``tries`` draws is drawn again one row or column smaller;
+    a single object with no room starts a new layout, and 20 such layouts raise ``ValueError``
+    (too many objects for the workspace)."""
+    if n < 0:
+        raise ValueError(f"number of objects must be >= 0, got {n}")
+    if not 0.0 <= gap <= 0.02:
+        raise ValueError(f"packed gap must be in [0, 0.02] m (between neighbours of a "
+                         f"cluster), got {gap}")
+    ws = workspace or Workspace()
+    if not len(shapes):
+        raise ValueError("packed objects need at least one shape to draw from")
+    for s in shapes:
+        if s not in SHAPES:
+            raise ValueError(f"unknown object shape {s!r}; choose from {sorted(SHAPES)}")
+    for _layout in range(20):
+        specs = _packed_layout(n, rng, ws, shapes, gap, margin, cluster_gap, max_side, tries)
+        if specs is not None:
+            return specs
+    raise ValueError(f"no room for {n} packed objects in workspace {ws} (margin {margin} m) in "
+                     f"20 layouts: ask for fewer objects")
+
+
+def _packed_layout(n: int, rng: np.random.Generator, ws: Workspace, shapes: Sequence[str],
+                   gap: float, margin: float, cluster_gap: float, max_side: float,
+                   tries: int) -> list[ObjectSpec] | None:
+    """One draw of ``random_packed_specs``; None where a single object finds no room."""
+    specs: list[ObjectSpec] = []
+    clusters: list[np.ndarray] = []  # corners (4, 2) of each cluster's rectangle
+    while len(specs) < n:
+        shape = SHAPES[shapes[int(rng.integers(len(shapes)))]]
+        pitch = (2.0 * shape.half_extents[0] + gap, 2.0 * shape.half_extents[1] + gap)
+        left = n - len(specs)
+        grids = [g for g in PACKED_GRIDS if g[0] * g[1] <= left and
+                 (g[0] == 1 or g[0] * pitch[0] <= max_side) and
+                 (g[1] == 1 or g[1] * pitch[1] <= max_side)]
+        rows, cols = grids[int(rng.integers(len(grids)))]
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        while True:
+            half = (0.5 * rows * pitch[0], 0.5 * cols * pitch[1])
+            corners = _free_cluster(rng, ws, half, yaw, margin, cluster_gap, clusters, tries)
+            if corners is not None:
+                break
+            if rows == cols == 1:
+                return None
+            rows, cols = (rows - 1, cols) if rows >= cols else (rows, cols - 1)
+        clusters.append(corners)
+        centre = corners.mean(axis=0)
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        z = ws.z_table + shape.half_extents[2] + 0.001
+        for i in range(rows):
+            for j in range(cols):
+                u = (i - 0.5 * (rows - 1)) * pitch[0]
+                v = (j - 0.5 * (cols - 1)) * pitch[1]
+                xy = (float(centre[0] + c * u - s_ * v), float(centre[1] + s_ * u + c * v))
+                specs.append(ObjectSpec(shape.name, random_color(rng), (*xy, z), (0.0, 0.0, yaw),
+                                        keep_xy=True))
+    return specs
+
+
+def _free_cluster(rng: np.random.Generator, ws: Workspace, half: tuple[float, float], yaw: float,
+                  margin: float, cluster_gap: float, clusters: Sequence[np.ndarray],
+                  tries: int) -> np.ndarray | None:
+    """The corners of a rectangle of half sides ``half`` turned by ``yaw``, centred uniformly
+    where it lies ``margin`` inside the workspace and ``cluster_gap`` from every rectangle of
+    ``clusters`` (separating axes); None after ``tries`` draws."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([[-half[0], -half[1]], [half[0], -half[1]], [half[0], half[1]],
+                      [-half[0], half[1]]])
+    offsets = local @ np.array([[c, s], [-s, c]])
+    ext = np.abs(offsets).max(axis=0)
+    x_lo, x_hi = ws.x_min + margin + ext[0], ws.x_max - margin - ext[0]
+    y_lo, y_hi = ws.y_min + margin + ext[1], ws.y_max - margin - ext[1]
+    if x_hi < x_lo or y_hi < y_lo:
+        return None
+    for _ in range(tries):
+        corners = offsets + (rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi))
+        if all(_rectangles_apart(corners, other, cluster_gap) for other in clusters):
+            return corners
+    return None
+
+
+def _rectangles_apart(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
+    """Whether two rectangles (corners (4, 2), in order) are at least ``gap`` apart along one
+    of their four edge normals (the separating axis theorem)."""
+    for rect in (a, b):
+        for k in range(2):
+            edge = rect[k + 1] - rect[k]
+            normal = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
+            pa, pb = a @ normal, b @ normal
+            if pa.min() >= pb.max() + gap or pb.min() >= pa.max() + gap:
+                return True
+    return False
+
+
 def _border_xy(rng: np.random.Generator, ws: Workspace, band: float) -> tuple[float, float]:
     """A point whose distance to the nearest workspace edge is uniform in [0, band]."""
     side = int(rng.integers(4))

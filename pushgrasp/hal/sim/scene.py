@@ -132,14 +132,30 @@ class Scene:
     # -- building --------------------------------------------------------------------------
     def reset(self, n_objects: int, rng: np.random.Generator | None = None,
               shapes: Sequence[str] | None = None, resting: bool = False,
-              border_share: float = 0.0, border_band: float = 0.03) -> None:
+              border_share: float = 0.0, border_band: float = 0.03,
+              layout: str = "drop") -> None:
         """Drop ``n_objects`` random objects into the workspace and let them settle: training
         blocks at uniform orientations, or ``shapes`` (``resting``: upright at a random yaw);
-        ``border_share`` of them with their centre within ``border_band`` m of the edge."""
+        ``border_share`` of them with their centre within ``border_band`` m of the edge.
+        ``layout="packed"``: place them instead in clusters packed 2 mm apart
+        (``objects.random_packed_specs``), then settle."""
         n = int(n_objects)
         if n < 0:
             raise ValueError(f"n_objects must be >= 0, got {n_objects}")
         rng = self._world.rng if rng is None else rng
+        if layout == "packed":
+            if border_share or resting:
+                raise ValueError("a packed layout places its clusters itself: leave "
+                                 "border_share at 0 and resting off")
+            from pushgrasp.hal.sim.objects import random_packed_specs
+
+            kw = {"shapes": tuple(shapes)} if shapes is not None else {}
+            self._build(random_packed_specs(n, rng, self._world.workspace, **kw), drop=False,
+                        rng=rng)
+            self._last = ("reset", n)
+            return
+        if layout != "drop":
+            raise ValueError(f"layout must be 'drop' or 'packed', got {layout!r}")
         _, random_specs = self._library()
         drop = {"shapes": tuple(shapes)} if shapes is not None else {}
         if resting:
