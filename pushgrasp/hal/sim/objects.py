@@ -560,6 +560,15 @@ def random_euler(rng: np.random.Generator) -> tuple[float, float, float]:
     return matrix_to_euler(R.reshape(3, 3))
 
 
+def _check_shapes(shapes: Sequence[str], what: str) -> None:
+    """Refuse an empty shape set or a shape the library lacks, naming it."""
+    if not len(shapes):
+        raise ValueError(f"{what} objects need at least one shape to draw from")
+    for s in shapes:
+        if s not in SHAPES:
+            raise ValueError(f"unknown object shape {s!r}; choose from {sorted(SHAPES)}")
+
+
 def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace | None = None,
                           *, shapes: Sequence[str] = TRAINING_SHAPES, margin: float = 0.10,
                           drop_height: float = 0.08, layer_height: float = 0.11,
@@ -588,11 +597,7 @@ def random_training_specs(n: int, rng: np.random.Generator, workspace: Workspace
                          f"a border object's centre starts), got {border_band}")
     n_central = n - int(round(border_share * n))
     ws = workspace or Workspace()
-    if not len(shapes):
-        raise ValueError("random objects need at least one shape to draw from")
-    for s in shapes:
-        if s not in SHAPES:
-            raise ValueError(f"unknown object shape {s!r}; choose from {sorted(SHAPES)}")
+    _check_shapes(shapes, "random")
     x_lo, x_hi = ws.x_min + margin, ws.x_max - margin
     y_lo, y_hi = ws.y_min + margin, ws.y_max - margin
     if x_hi <= x_lo or y_hi <= y_lo:
@@ -648,11 +653,7 @@ def random_packed_specs(n: int, rng: np.random.Generator, workspace: Workspace |
         raise ValueError(f"packed gap must be in [0, 0.02] m (between neighbours of a "
                          f"cluster), got {gap}")
     ws = workspace or Workspace()
-    if not len(shapes):
-        raise ValueError("packed objects need at least one shape to draw from")
-    for s in shapes:
-        if s not in SHAPES:
-            raise ValueError(f"unknown object shape {s!r}; choose from {sorted(SHAPES)}")
+    _check_shapes(shapes, "packed")
     for _layout in range(20):
         specs = _packed_layout(n, rng, ws, shapes, gap, margin, cluster_gap, max_side, tries)
         if specs is not None:
