@@ -141,6 +141,27 @@ def test_injected_nan_is_detected_and_recovered_by_a_scene_reset():
     assert world.scene.last_fault == fault
 
 
+def test_recovery_rebuilds_a_scene_of_the_same_kind():
+    """A fault in a packed or held-out-shape scene is recovered with a new scene made the same
+    way (the same layout and shapes), not with a drop of training blocks."""
+    from pushgrasp.hal.sim.objects import SHAPE_SETS
+
+    world = SimWorld(SimConfig(), seed=3)
+    world.scene.reset(6, layout="packed")
+    world.data.qvel[world.scene.objects[0].dof_adr] = np.nan
+    assert world.scene.recover() is not None
+    specs = [o.spec for o in world.scene.objects]
+    # placed, not dropped: every block starts 1 mm above the table at its resting pose
+    assert len(specs) == 6 and all(s.position[2] < 0.06 and s.euler[:2] == (0.0, 0.0)
+                                   for s in specs)
+    heldout = SHAPE_SETS["heldout"]
+    world.scene.reset(4, shapes=heldout, resting=True)
+    world.data.qvel[world.scene.objects[1].dof_adr] = np.nan
+    world.scene.recover()
+    assert len(world.scene.objects) == 4
+    assert all(o.spec.shape in heldout for o in world.scene.objects)
+
+
 def test_nan_stepped_through_is_still_detected():
     """MuJoCo silently resets a diverged state when stepped; the scene still notices."""
     world = SimWorld(SimConfig(), seed=2)

@@ -114,7 +114,7 @@ class Scene:
         self.settled: bool = True
         self.settle_time: float = 0.0
         self.settle_fault: str | None = None  # the fault that cut the last settle short, if any
-        self._last: tuple[str, Any] = ("reset", 0)
+        self._last: tuple[str, Any] = ("reset", {"n_objects": 0})
         self._watch: tuple[list[SceneObject], np.ndarray] | None = None
 
     # -- object library --------------------------------------------------------------------
@@ -143,6 +143,10 @@ class Scene:
         if n < 0:
             raise ValueError(f"n_objects must be >= 0, got {n_objects}")
         rng = self._world.rng if rng is None else rng
+        # recover() rebuilds a scene of the same kind: the same count, shapes and layout
+        last = ("reset", {"n_objects": n, "rng": rng, "shapes": shapes, "resting": resting,
+                          "border_share": border_share, "border_band": border_band,
+                          "layout": layout})
         if layout == "packed":
             if border_share or resting:
                 raise ValueError("a packed layout places its clusters itself: leave "
@@ -152,7 +156,7 @@ class Scene:
             kw = {"shapes": tuple(shapes)} if shapes is not None else {}
             self._build(random_packed_specs(n, rng, self._world.workspace, **kw), drop=False,
                         rng=rng)
-            self._last = ("reset", n)
+            self._last = last
             return
         if layout != "drop":
             raise ValueError(f"layout must be 'drop' or 'packed', got {layout!r}")
@@ -173,7 +177,7 @@ class Scene:
             then = "dropping them again" if attempt < DROP_ATTEMPTS else "keeping this drop"
             log.warning("scene: %s while %d dropped objects settled (attempt %d of %d); %s",
                         self.settle_fault, n, attempt, DROP_ATTEMPTS, then)
-        self._last = ("reset", n)
+        self._last = last
 
     def place(self, specs: Sequence[Any], settle: bool = True) -> None:
         """Place exactly ``specs`` (e.g. from a test-case file) at their poses, then settle.
@@ -574,13 +578,14 @@ class Scene:
         return None
 
     def recover(self) -> str | None:
-        """Rebuild the scene the way it was last made (same object count for ``reset``, same
-        specs for ``place``) after a fault; returns the fault that was recovered from."""
+        """Rebuild the scene the way it was last made (``reset``'s arguments: the same count,
+        shapes, orientations, border share and layout, a new draw; ``place``: the same specs)
+        after a fault; returns the fault that was recovered from."""
         fault = self.check_fault()
         self.last_fault = fault
         kind, arg = self._last
         if kind == "reset":
-            self.reset(arg)
+            self.reset(**arg)
         else:
             self.place(arg)
         self.last_fault = fault
