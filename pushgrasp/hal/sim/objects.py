@@ -694,8 +694,7 @@ def _packed_layout(n: int, rng: np.random.Generator, ws: Workspace, shapes: Sequ
                 u = (i - 0.5 * (rows - 1)) * pitch[0]
                 v = (j - 0.5 * (cols - 1)) * pitch[1]
                 xy = (float(centre[0] + c * u - s_ * v), float(centre[1] + s_ * u + c * v))
-                specs.append(ObjectSpec(shape.name, random_color(rng), (*xy, z), (0.0, 0.0, yaw),
-                                        keep_xy=True))
+                specs.append(ObjectSpec(shape.name, random_color(rng), (*xy, z), (0.0, 0.0, yaw)))
     return specs
 
 
