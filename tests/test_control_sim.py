@@ -103,6 +103,37 @@ def test_fingers_landing_on_a_long_object_fail_without_a_fault(world):
     assert np.linalg.norm(_cube_state(world)[:2, 3] - before[:2, 3]) < 0.03
 
 
+def _row_of_three_cubes(world, yaw):
+    """Three 5 cm cubes in a row along ``yaw``, 2 mm apart (a packed grid's row); their xy."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    world.scene.place([ObjectSpec("cube", (0.9, 0.3, 0.2), (-0.5 + k * 0.052 * c,
+                                                            k * 0.052 * s, 0.026), (0, 0, yaw))
+                       for k in (-1, 0, 1)])
+    return {n: T[:2, 3].copy() for n, T in world.scene.object_poses().items()}
+
+
+@pytest.mark.parametrize("yaw", [0.0, 1.2])
+def test_a_guarded_descent_onto_packed_neighbours_fails_without_shoving_them(yaw):
+    """The middle cube of a row packed 2 mm apart, jaw along the row: the open fingers come
+    down on the outer cubes' tops. With ``robot.arm.contact_stop_force=150`` (about a real UR5's
+    protective stop) the descent stops there, the grasp fails and no cube moves 2 mm; without
+    the guard the descent presses on and shoves the neighbours (3-12 mm measured)."""
+    from pushgrasp.hal.sim.config import SimConfig
+
+    shifts = {}
+    for force in (150.0, 0.0):
+        cfg = SimConfig()
+        cfg.arm.contact_stop_force = force
+        w = sim_world.SimWorld(cfg, seed=0)
+        before = _row_of_three_cubes(w, yaw)
+        ok = primitives.grasp(w.arm, w.gripper, -0.5, 0.0, 0.052, yaw, w.workspace, CFG)
+        assert ok is False and w.scene.check_fault() is None
+        shifts[force] = max(float(np.linalg.norm(T[:2, 3] - before[n]))
+                            for n, T in w.scene.object_poses().items())
+    assert shifts[150.0] < 0.002, shifts
+    assert shifts[0.0] > 0.003, shifts
+
+
 @pytest.mark.parametrize("shape_set", ["novel", "heldout", "toys"])
 def test_novel_objects_are_graspable_but_not_trivially(world, shape_set):
     """Grasp each novel (held-out novel, training toy) object at the centre of its largest

@@ -1,0 +1,104 @@
+"""grasp_probe.py FORCE RUNS [overrides]: can the RG2 grasp a block inside a packed grid?
+
+Over RUNS packed training scenes (``scenario=train scenario.layout=packed``, seeded [0, run]),
+every block with another block within 3 mm is grasped at its centre with the paper's primitives
+(full opening), the jaw along each of the block's two axes, each grasp from the same fresh
+reset, with ``robot.arm.contact_stop_force=FORCE`` (0: the descent presses on to a stall).
+Each grasp is classed on the heightmap before it: ``clear`` where some opening up to the full
+one lets both RG2 pads land clear of everything (the primitives' own landing check,
+``perception.grasp_opening.clear_opening``), else ``blocked``. Prints, per class: grasps,
+success (eq. 42), grasps that lifted more than one object, and the mean over grasps of the
+largest horizontal displacement of any other object.
+Example: python grasp_probe.py 150 12"""
+import collections
+import json
+import math
+import sys
+import time
+
+import mujoco
+import numpy as np
+from hydra import compose, initialize_config_module
+
+from pushgrasp.apps.build import build_workcell, load_scenario
+from pushgrasp.apps.config import CONFIG_MODULE, register
+from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
+from pushgrasp.control.primitives import grasp
+from pushgrasp.perception.grasp_opening import clear_opening
+
+register()
+force, runs, over = float(sys.argv[1]), int(sys.argv[2]), sys.argv[3:]
+with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+    cfg = compose("eval", overrides=["checkpoint=x", f"robot.arm.contact_stop_force={force}"]
+                  + over)
+scenario = load_scenario("train")
+scenario.layout = "packed"
+cell = build_workcell(cfg, scenario, seed=0)
+pc = cell.primitive_cfg
+full = grasp_full_opening(pc, cell.gripper.max_width)
+stats = collections.defaultdict(lambda: [0, 0, 0, 0.0])  # grasps, successes, multi, sum disp
+t0 = time.time()
+
+
+def fresh(run: int) -> None:
+    cell.rng = np.random.default_rng([0, run])
+    cell.reset()
+
+
+def packed_blocks() -> list[str]:
+    """Names of the blocks with another block within 3 mm (MuJoCo geom distances)."""
+    scene = cell.scene
+    m, d = scene._world.model, scene._world.data
+    owner = {g: o.name for o in scene.live_objects()
+             for g in range(m.body_geomadr[o.body_id],
+                            m.body_geomadr[o.body_id] + m.body_geomnum[o.body_id])}
+    nearest = collections.defaultdict(lambda: 1.0)
+    fromto = np.zeros(6)
+    geoms = list(owner)
+    for i, g in enumerate(geoms):
+        for h in geoms[i + 1:]:
+            if owner[g] != owner[h]:
+                dist = mujoco.mj_geomDistance(m, d, g, h, 0.01, fromto)
+                for k in (owner[g], owner[h]):
+                    nearest[k] = min(nearest[k], dist)
+    return [o.name for o in scene.live_objects() if nearest[o.name] < 0.003]
+
+
+for run in range(runs):
+    fresh(run)
+    for name in packed_blocks():
+        for axis in range(2):
+            fresh(run)
+            poses = cell.scene.object_poses()
+            T = poses[name]
+            x, y = T[0, 3], T[1, 3]
+            theta = math.atan2(T[1, 0], T[0, 0]) + axis * math.pi / 2
+            height = np.asarray(cell.observe().height)
+            row, col = cell.view.xy_to_pixel(x, y)
+            surface = float(height[row, col])
+            opening = clear_opening(height, row, col, theta, grasp_tip_height(pc, surface),
+                                    cell.view, full, 0.0, pc.finger_thickness, pc.finger_width)
+            kind = "clear" if opening is not None else "blocked"
+            cell.scene.watch_lifts()
+            try:
+                ok = grasp(cell.arm, cell.gripper, x, y, cell.workspace.z_table + surface, theta,
+                           cell.workspace, pc)
+            except Exception:  # refused (out of reach) or a simulator fault: counted apart
+                stats[kind + "_not_run"][0] += 1
+                continue
+            lifted = cell.scene.lifted_since_watch()
+            after = cell.scene.object_poses()
+            shift = max([float(np.linalg.norm(after[n][:2, 3] - poses[n][:2, 3]))
+                         for n in after if n not in lifted and n != name] or [0.0])
+            for key in (kind, kind + ("_success" if ok else "_failure")):
+                s = stats[key]
+                s[0] += 1
+                s[1] += bool(ok)
+                s[2] += len(lifted) > 1
+                s[3] += shift
+print(json.dumps({"force": force, "runs": runs, "overrides": over,
+                  "seconds": round(time.time() - t0),
+                  **{k: {"grasps": v[0], "success": round(v[1] / max(v[0], 1), 3),
+                         "lifted_several": v[2],
+                         "mean_max_shift_mm": round(1000 * v[3] / max(v[0], 1), 1)}
+                     for k, v in sorted(stats.items())}}))
