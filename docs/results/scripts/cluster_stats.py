@@ -13,6 +13,7 @@ import time
 import mujoco
 import numpy as np
 from hydra import compose, initialize_config_module
+from neighbours import nearest_distances
 
 from pushgrasp.apps.build import build_workcell, load_scenario
 from pushgrasp.apps.config import CONFIG_MODULE, register
@@ -36,19 +37,8 @@ for run in range(runs):
     scene = cell.scene
     m, d = scene._world.model, scene._world.data
     mujoco.mj_forward(m, d)
-    objs = [o for o in scene.objects if not o.removed]
-    owner = {g: k for k, o in enumerate(objs)
-             for g in range(m.body_geomadr[o.body_id], m.body_geomadr[o.body_id]
-                            + m.body_geomnum[o.body_id])}
-    nearest = [np.inf] * len(objs)
-    fromto = np.zeros(6)
-    geoms = list(owner)
-    for i, g in enumerate(geoms):
-        for h in geoms[i + 1:]:
-            a, b = owner[g], owner[h]
-            if a != b:
-                dist = mujoco.mj_geomDistance(m, d, g, h, 0.01, fromto)
-                nearest[a], nearest[b] = min(nearest[a], dist), min(nearest[b], dist)
+    objs = scene.live_objects()
+    nearest = list(nearest_distances(scene).values())
     touch += sum(x < 0.002 for x in nearest)
     near += sum(x < 0.01 for x in nearest)
     high += sum(d.xpos[o.body_id][2] > 0.045 for o in objs)

@@ -18,9 +18,9 @@ import os
 import sys
 import time
 
-import mujoco
 import numpy as np
 from hydra import compose, initialize_config_module
+from neighbours import nearest_distances
 
 from pushgrasp.apps.build import build_workcell, load_scenario
 from pushgrasp.apps.config import CONFIG_MODULE, register
@@ -51,22 +51,8 @@ def fresh(run: int) -> None:
 
 
 def packed_blocks() -> list[str]:
-    """Names of the blocks with another block within 3 mm (MuJoCo geom distances)."""
-    scene = cell.scene
-    m, d = scene._world.model, scene._world.data
-    owner = {g: o.name for o in scene.live_objects()
-             for g in range(m.body_geomadr[o.body_id],
-                            m.body_geomadr[o.body_id] + m.body_geomnum[o.body_id])}
-    nearest = collections.defaultdict(lambda: 1.0)
-    fromto = np.zeros(6)
-    geoms = list(owner)
-    for i, g in enumerate(geoms):
-        for h in geoms[i + 1:]:
-            if owner[g] != owner[h]:
-                dist = mujoco.mj_geomDistance(m, d, g, h, 0.01, fromto)
-                for k in (owner[g], owner[h]):
-                    nearest[k] = min(nearest[k], dist)
-    return [o.name for o in scene.live_objects() if nearest[o.name] < 0.003]
+    """Names of the blocks with another block within 3 mm."""
+    return [name for name, dist in nearest_distances(cell.scene).items() if dist < 0.003]
 
 
 for run in range(runs):
