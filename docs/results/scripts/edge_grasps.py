@@ -1,21 +1,34 @@
-"""edge_grasps.py EVAL_DIR...: success of the grasps centred within 2 cm of the workspace edge against
-the others, and the objects lost after each kind, from an evaluation's episodes.jsonl."""
-import json, sys
-X0, X1, Y0, Y1 = -0.724, -0.276, -0.224, 0.224
+"""edge_grasps.py EVAL_DIR...: success of the grasps centred within 2 cm of the workspace edge
+against the others, and the objects lost after each kind, from an evaluation's episodes.jsonl."""
+
+import json
+import sys
+
+X0, X1, Y0, Y1 = -0.724, -0.276, -0.224, 0.224  # the default workspace, m
+
 for d in sys.argv[1:]:
-    rows = [json.loads(l) for l in open(f"{d}/episodes.jsonl")]
-    e = [0, 0]; o = [0, 0]; lost_e = lost_o = 0
-    prev = {}
+    rows = [json.loads(line) for line in open(f"{d}/episodes.jsonl")]
+    edge, other = [0, 0], [0, 0]  # grasps, successes
+    lost_edge = lost_other = 0
+    pushed_out_before: dict = {}
     for r in rows:
-        key = r["run"]; po = r["pushed_out"] or 0
-        newly = max(po - prev.get(key, 0), 0); prev[key] = po  # an object grasped back from outside lowers the count
+        pushed_out = r["pushed_out"] or 0
+        # an object grasped back from outside lowers the count
+        newly = max(pushed_out - pushed_out_before.get(r["run"], 0), 0)
+        pushed_out_before[r["run"]] = pushed_out
         if r["primitive"] != "grasp":
             continue
         x, y = r["position"][:2]
         near = min(x - X0, X1 - x, y - Y0, Y1 - y) < 0.02
-        c = e if near else o
-        c[0] += 1; c[1] += r["grasp_success"]
-        if newly > 0:
-            if near: lost_e += newly
-            else: lost_o += newly
-    print(f"{d.split('/')[-1]}: edge grasps {e[1]}/{e[0]} = {e[1]/max(e[0],1):.2f}, others {o[1]}/{o[0]} = {o[1]/max(o[0],1):.3f}; lost after edge grasps {lost_e}, after others {lost_o}")
+        counts = edge if near else other
+        counts[0] += 1
+        counts[1] += r["grasp_success"]
+        if near:
+            lost_edge += newly
+        else:
+            lost_other += newly
+    print(
+        f"{d.split('/')[-1]}: edge grasps {edge[1]}/{edge[0]} = {edge[1] / max(edge[0], 1):.2f}, "
+        f"others {other[1]}/{other[0]} = {other[1] / max(other[0], 1):.3f}; "
+        f"lost after edge grasps {lost_edge}, after others {lost_other}"
+    )
