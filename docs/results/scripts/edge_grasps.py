@@ -14,8 +14,9 @@ for d in sys.argv[1:]:
     for r in rows:
         pushed_out = r["pushed_out"] or 0
         # an object grasped back from outside lowers the count
-        newly = max(pushed_out - pushed_out_before.get(r["run"], 0), 0)
-        pushed_out_before[r["run"]] = pushed_out
+        run = (r.get("scenario"), r["run"])  # run numbers restart with each scenario
+        newly = max(pushed_out - pushed_out_before.get(run, 0), 0)
+        pushed_out_before[run] = pushed_out
         if r["primitive"] != "grasp":
             continue
         x, y = r["position"][:2]
