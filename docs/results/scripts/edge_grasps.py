@@ -4,7 +4,9 @@ against the others, and the objects lost after each kind, from an evaluation's e
 import json
 import sys
 
-X0, X1, Y0, Y1 = -0.724, -0.276, -0.224, 0.224  # the default workspace, m
+from pushgrasp.workspace import Workspace
+
+WORKSPACE = Workspace()  # the default box, which every evaluation read here used
 
 for d in sys.argv[1:]:
     rows = [json.loads(line) for line in open(f"{d}/episodes.jsonl")]
@@ -13,14 +15,14 @@ for d in sys.argv[1:]:
     pushed_out_before: dict = {}
     for r in rows:
         pushed_out = r["pushed_out"] or 0
-        # an object grasped back from outside lowers the count
         run = (r.get("scenario"), r["run"])  # run numbers restart with each scenario
+        # an object grasped back from outside lowers the count
         newly = max(pushed_out - pushed_out_before.get(run, 0), 0)
         pushed_out_before[run] = pushed_out
         if r["primitive"] != "grasp":
             continue
         x, y = r["position"][:2]
-        near = min(x - X0, X1 - x, y - Y0, Y1 - y) < 0.02
+        near = not WORKSPACE.contains(x, y, margin=0.02)
         counts = edge if near else other
         counts[0] += 1
         counts[1] += r["grasp_success"]
