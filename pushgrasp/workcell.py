@@ -49,7 +49,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pushgrasp.hal.interfaces import Arm, Camera, Gripper, HardwareError, OutOfWorkspace
+from pushgrasp.hal.interfaces import Arm, Camera, Gripper, HardwareError, OutOfWorkspace, Scene
 from pushgrasp.workspace import Workspace
 
 if TYPE_CHECKING:  # imported for types only; the real modules load lazily (see _default_*)
@@ -96,6 +96,10 @@ class Outcome:
     fault: str | None  # a recovered simulator fault or hardware problem, else None
     removed: int = 0  # objects the grasp took out of the scene (simulation; see module doc)
     grasp_opening: float | None = None  # m, the fitted jaw opening (primitives.grasp_opening=fit)
+
+
+# called by ``Workcell.execute`` with (action, None) as it starts and (action, outcome) at its end
+ActionListener = Callable[[Action, Outcome | None], None]
 
 
 @dataclass
@@ -221,7 +225,7 @@ class Workcell:
     """
 
     def __init__(self, arm: Arm, gripper: Gripper, camera: Camera, workspace: Workspace,
-                 primitive_cfg: Any, cfg: WorkcellConfig | None = None, scene: Any = None,
+                 primitive_cfg: Any, cfg: WorkcellConfig | None = None, scene: Scene | None = None,
                  testcase: Sequence[Any] | None = None, n_objects: int = 10, seed: int = 0,
                  heightmap_fn: Callable | None = None, push_fn: Callable | None = None,
                  grasp_fn: Callable | None = None,
@@ -256,6 +260,7 @@ class Workcell:
         self._last: Heightmaps | None = None
         self._expected: int | None = None  # objects that should be in the workspace (sim)
         self._fault: str | None = None
+        self.action_listeners: list[ActionListener] = []
 
     # -- construction ------------------------------------------------------------------------
 
@@ -305,7 +310,11 @@ class Workcell:
         return x, y, z, action.theta
 
     def execute(self, action: Action, heightmaps: Heightmaps) -> Outcome:
-        """Run the action's primitive at its target and report what happened."""
+        """Run the action's primitive at its target and report what happened. Each entry of
+        ``action_listeners`` is called with ``(action, None)`` first and with ``(action,
+        outcome)`` once it is over (what a measurement of the action's phases hooks into)."""
+        for listener in self.action_listeners:
+            listener(action, None)
         x, y, z, theta = self.target(action, heightmaps)
         t0 = time.perf_counter()
         executed, success, fault = True, False, None
@@ -335,8 +344,11 @@ class Workcell:
         elif success:  # real robot: the primitive ends at home, outside the workspace: drop it
             self.gripper.open()
         self._fault = fault or self._fault
-        return Outcome(action, (x, y, z), theta, executed, success and fault is None,
-                       time.perf_counter() - t0, fault, removed, opening)
+        outcome = Outcome(action, (x, y, z), theta, executed, success and fault is None,
+                          time.perf_counter() - t0, fault, removed, opening)
+        for listener in self.action_listeners:
+            listener(action, outcome)
+        return outcome
 
     def objects_left(self) -> int | None:
         """Objects in the workspace (simulation); None on the real robot."""

@@ -5,8 +5,11 @@ Floors, top to bottom (docs/CONTRACTS.md): ``bench`` -> ``apps`` -> ``distribute
 shared ``workspace``, ``atomic``, ``conf``. A room may import its own modules, any room on a lower
 floor, and a room beside it on the same floor in one direction only. The graph is read from the
 source with ``ast`` (every ``import`` statement, the ones inside functions too), so a lazy import
-cannot hide an arrow. Imports under ``if TYPE_CHECKING:`` never run: they count for the floors
-but not for cycles (a device annotating its ``SimWorld`` is not a loop).
+cannot hide an arrow. Imports under ``if TYPE_CHECKING:`` count for the floors and for cycles
+too: two modules that need each other's types share a Protocol or a lower module instead
+(``hal.interfaces``; in ``hal/sim`` the devices and the scene annotate ``physics.SimPhysics``,
+not the ``world`` that builds them). Only the library boundaries (no torch in ``hal/sim``, no
+mujoco in ``learning``) follow the imports that run.
 """
 
 from __future__ import annotations
@@ -167,9 +170,14 @@ def test_rooms_beside_each_other_import_one_way():
     assert cycles(rooms) == []
 
 
+def module_cycles(graph: dict[str, list[tuple[str, int, bool]]]) -> list[list[str]]:
+    """Modules that import each other, type-only imports included."""
+    return cycles({m: {t for t, _, _ in edges} for m, edges in graph.items()})
+
+
 def test_no_modules_import_each_other():
-    runtime = {m: {t for t, _, type_only in edges if not type_only} for m, edges in GRAPH.items()}
-    assert cycles(runtime) == []
+    """Not even for types: an import under ``if TYPE_CHECKING:`` is an arrow of the graph."""
+    assert module_cycles(GRAPH) == []
 
 
 def test_no_room_imports_the_benchmarks():
@@ -220,6 +228,8 @@ def test_the_checks_catch_what_they_forbid(tmp_path):
     assert upward_imports(graph) == [
         "pushgrasp.perception.x:3 imports pushgrasp.apps.y (apps is above perception)"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    # a device annotating the world that builds it is a loop
+    assert module_cycles({"w": [("d", 1, False)], "d": [("w", 5, True)]}) == [["d", "w"]]
     src = tmp_path / "pushgrasp" / "hal" / "m.py"
     src.parent.mkdir(parents=True)
     src.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"

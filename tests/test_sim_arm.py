@@ -12,6 +12,7 @@ from pushgrasp.hal.interfaces import (  # noqa: E402
     ContactStop,
     HardwareTimeout,
     JointTrajectory,
+    MotionEvent,
     OutOfWorkspace,
 )
 from pushgrasp.hal.sim import SimConfig, SimWorld  # noqa: E402
@@ -38,7 +39,7 @@ def test_tool0_pose_matches_the_dh_model(world):
     for _ in range(5):
         q = rng.uniform(-2.5, 2.5, size=6)
         world.data.qpos[:6] = q
-        world._dirty = True
+        world.state_edited()
         assert np.allclose(world.arm.tcp_pose(), dh.fk(q), atol=1e-9)
     world.reset_robot()
     assert np.allclose(world.arm.joint_positions(), world.cfg.arm.home_q)
@@ -220,3 +221,51 @@ def test_spec_hook_attaches_to_the_gripper_before_compiling():
     T = w.arm.tcp_pose()
     plate = w.model.body("test_plate").id
     assert np.allclose(w.data.xpos[plate], T[:3, :3] @ [0.0, 0.05, 0.1] + T[:3, 3], atol=1e-9)
+
+
+def test_a_joint_torque_command_bypasses_the_controller_until_a_target_is_set(world):
+    """``set_arm_torque``: the torques are applied as given (zero torque: the arm sags under
+    gravity; the controller's own torque at rest: it stays); ``set_arm_target`` takes over."""
+    world.reset_robot()
+    q0 = world.arm.joint_positions()
+    world.set_arm_torque(np.zeros(6))
+    world.step(100)
+    assert np.abs(world.arm.joint_positions() - q0).max() > 0.01
+    world.reset_robot()
+    world.step(1)
+    hold = world.data.ctrl[:6].copy()  # what the controller applies to hold home at rest
+    world.set_arm_torque(hold)
+    world.step(100)
+    assert np.abs(world.arm.joint_positions() - q0).max() < 1e-3
+    world.set_arm_target(q0, np.zeros(6), np.zeros(6))
+    world.step(1000)
+    assert np.abs(world.arm.joint_positions() - q0).max() < 1e-4
+    q_d, qd_d, qdd_d = world.arm_target
+    assert np.array_equal(q_d, q0) and not qd_d.any() and not qdd_d.any()
+    with pytest.raises(ValueError, match="arm torque must be 6 finite numbers"):
+        world.set_arm_torque([1.0, 2.0])
+
+
+def test_every_device_command_ends_with_a_motion_event(world):
+    """The motion listeners hear each arm motion and gripper command as it ends, with the
+    error it raised (a refused trajectory), in order; the RG2's width is the physics' own."""
+    world.reset_robot()
+    heard: list[MotionEvent] = []
+    world.motion_listeners.append(heard.append)
+    try:
+        q0 = world.arm.joint_positions()
+        q1 = q0.copy()
+        q1[0] += 0.2
+        world.arm.execute(trajectory.quintic(q0, q1, 0.5))
+        bad = q1.copy()
+        bad[2] = 3.3
+        with pytest.raises(OutOfWorkspace):
+            world.arm.execute(trajectory.quintic(q1, bad, 0.5))
+        world.gripper.close()
+        assert world.gripper.width() == world.finger_width < 0.002
+        world.gripper.open()
+    finally:
+        world.motion_listeners.remove(heard.append)
+    assert [(e.device, e.command, type(e.error).__name__) for e in heard] == [
+        ("arm", "execute", "NoneType"), ("arm", "execute", "OutOfWorkspace"),
+        ("gripper", "close", "NoneType"), ("gripper", "open", "NoneType")]

@@ -281,3 +281,21 @@ def test_border_share_drops_objects_at_the_edge_and_keeps_them_in_play():
     # of which 11 stay (some roll in, some bounce out and are dropped again as any other); with
     # the drop's usual pull into the drop area they would end 6-9 cm in, as in the default
     assert counts[0.0] <= 3 and counts[0.5] >= 6, counts
+
+
+def test_the_sim_scene_meets_the_contract_and_its_faults_reach_the_devices():
+    """``world.scene`` is a ``hal.interfaces.Scene``; an object's fault (which the bare physics
+    cannot see) is what ``world.raise_on_fault``, called by every device, raises."""
+    from pushgrasp.hal.interfaces import Scene as SceneContract
+    from pushgrasp.hal.sim.model import SimulationFault
+    from pushgrasp.hal.sim.physics import SimPhysics
+
+    world = SimWorld(SimConfig(), seed=0)
+    assert isinstance(world.scene, SceneContract)
+    world.scene.place([ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025))])
+    world.data.qvel[world.scene.objects[0].dof_adr] = 50.0
+    assert SimPhysics.check_fault(world) is None  # robot and contacts are fine
+    assert world.check_fault() == world.scene.check_fault() == (
+        "exploding velocity: object_0 at 50.0 m/s")
+    with pytest.raises(SimulationFault, match="object_0 at 50.0 m/s"):
+        world.raise_on_fault()

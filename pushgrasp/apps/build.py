@@ -9,12 +9,17 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Callable
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
 from pushgrasp.apps.config import ScenarioConfig, ScenarioKind, robot_backend, to_objects
 from pushgrasp.workcell import Workcell
+
+# called with every workcell ``build_workcell`` makes, in this process: where a measurement tool
+# attaches its listeners (``Workcell.action_listeners``, ``SimWorld.motion_listeners``)
+WORKCELL_HOOKS: list[Callable[[Workcell], None]] = []
 
 
 def load_testcase(name_or_path: str) -> list[Any]:
@@ -95,7 +100,7 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
 
         shapes = SHAPE_SETS[scenario.shapes]
     fill = objs["perception"].heightmap.fill
-    return Workcell(world.arm, world.gripper, world.camera, world.workspace, objs["primitives"],
+    cell = Workcell(world.arm, world.gripper, world.camera, world.workspace, objs["primitives"],
                     objs["workcell"], scene=getattr(world, "scene", None), testcase=testcase,
                     n_objects=n_objects, seed=seed,
                     heightmap_fn=functools.partial(heightmaps, fill=fill),
@@ -103,6 +108,9 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
                     shapes=shapes, resting=scenario.orientation == "resting",
                     border_share=scenario.border_share, border_band=scenario.border_band,
                     layout=scenario.layout)
+    for hook in WORKCELL_HOOKS:
+        hook(cell)
+    return cell
 
 
 def load_scenario(name: str) -> ScenarioConfig:

@@ -24,10 +24,11 @@ from pushgrasp.control.config import PrimitiveConfig
 def _targets(world):
     """(x, y, top z, yaw) of every object in the workspace, highest first."""
     out = []
+    boxes = world.scene.object_boxes()
     for o in world.scene.live_objects():
         T = world.scene.object_poses()[o.name]
         yaw = math.atan2(T[1, 0], T[0, 0])
-        top = world.scene._object_aabbs()[world.scene.objects.index(o)][1, 2]
+        top = boxes[o.name][1][2]
         if world.workspace.contains(T[0, 3], T[1, 3], margin=0.03):
             out.append((T[0, 3], T[1, 3], float(top), yaw))
     return sorted(out, key=lambda t: -t[2])

@@ -20,7 +20,7 @@ import numpy as np
 
 from pushgrasp.bench.measurement import Measurement, at_least, at_most, seconds_per_call
 from pushgrasp.hal.sim import SimConfig, SimWorld
-from pushgrasp.hal.sim.devices import _make_renderer
+from pushgrasp.hal.sim.devices import make_renderer
 
 SUITE = "sim"
 
@@ -152,7 +152,7 @@ def run(quick: bool = False) -> list[Measurement]:
 
 
     t0 = time.perf_counter()
-    renderer = _make_renderer(world.model, 480, 640)
+    renderer = make_renderer(world.model, 480, 640)
     renderer_s = time.perf_counter() - t0
     renderer.close()
     rows.append(Measurement(SUITE, "offscreen renderer rebuild (after a model rebuild)",

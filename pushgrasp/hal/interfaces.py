@@ -1,7 +1,9 @@
 """The hardware contract, implemented by the simulation (hal.sim) and the real cell (hal.real).
 
 Everything above ``hal/`` (``control``, ``perception``, ``workcell``, ``learning``) speaks only to
-these classes, so a real robot is a config change, never a code change.
+these classes, so a real robot is a config change, never a code change: the devices (``Arm``,
+``Gripper``, ``Camera``), the data they exchange, and the ``Scene`` protocol of a simulated
+cell's objects (the real cell has none: its operator spreads the objects).
 
 Conventions (ARCHITECTURE.md): SI units; the robot frame is the UR controller's ``base`` frame
 (URDF ``base``); poses are float64 4x4 homogeneous matrices; joint vectors have shape (6,).
@@ -15,8 +17,9 @@ Devices are context managers::
 from __future__ import annotations
 
 import abc
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -128,6 +131,17 @@ class JointTrajectory(Protocol):
         ...
 
 
+@dataclass(frozen=True)
+class MotionEvent:
+    """A device command that ended, as a simulated cell reports it to its motion listeners:
+    ``device`` ``"arm"`` (``command`` ``"execute"``) or ``"gripper"`` (``"open"``, ``"close"``);
+    ``error`` the exception the command raised (e.g. ``ContactStop``), None when it finished."""
+
+    device: str
+    command: str
+    error: BaseException | None = None
+
+
 # --------------------------------------------------------------------------------------------
 # Devices
 # --------------------------------------------------------------------------------------------
@@ -227,3 +241,60 @@ class Camera(Device):
     @abc.abstractmethod
     def read(self) -> RGBDFrame:
         """Capture one aligned RGB-D frame."""
+
+
+# --------------------------------------------------------------------------------------------
+# Scene (simulation only)
+# --------------------------------------------------------------------------------------------
+
+
+@runtime_checkable
+class Scene(Protocol):
+    """The objects of a simulated cell, as the workcell resets, counts and edits them
+    (``hal.sim.scene.Scene``). Objects are named; "in the workspace" means the object's centre
+    lies over the workspace square, above the table and below the workspace ceiling."""
+
+    def reset(self, n_objects: int, rng: Any = None) -> None:
+        """Drop ``n_objects`` random objects and let them settle (``rng``: a
+        ``numpy.random.Generator``; None: the scene's own)."""
+        ...
+
+    def place(self, specs: Sequence[Any]) -> None:
+        """Place exactly ``specs`` (a test case's objects) at their poses and let them settle."""
+        ...
+
+    def count_in_workspace(self) -> int:
+        """How many objects lie in the workspace."""
+        ...
+
+    def in_workspace(self) -> list[str]:
+        """Names of the objects in the workspace."""
+        ...
+
+    def objects_out(self) -> list[str]:
+        """Names of the objects in the scene but outside the workspace (pushed or knocked out)."""
+        ...
+
+    def watch_lifts(self) -> None:
+        """Start recording which objects rise ``lifted_height`` above the table."""
+        ...
+
+    def lifted_since_watch(self) -> list[str]:
+        """Stop the record of ``watch_lifts``; names of the objects lifted since it began."""
+        ...
+
+    def remove(self, name: str) -> None:
+        """Take object ``name`` out of the scene (a grasp picked it)."""
+        ...
+
+    def remove_lifted(self) -> int:
+        """Take out every object held above the table; how many were."""
+        ...
+
+    def check_fault(self) -> str | None:
+        """A description of a simulation fault, or None."""
+        ...
+
+    def recover(self) -> str | None:
+        """Rebuild the scene the way it was last made after a fault; the fault recovered from."""
+        ...

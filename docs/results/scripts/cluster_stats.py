@@ -35,7 +35,7 @@ for run in range(runs):
     cell.rng = np.random.default_rng([seed, run])
     cell.reset()
     scene = cell.scene
-    m, d = scene._world.model, scene._world.data
+    m, d = scene.world.model, scene.world.data
     mujoco.mj_forward(m, d)
     objs = scene.live_objects()
     nearest = list(nearest_distances(scene).values())

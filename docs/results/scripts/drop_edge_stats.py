@@ -23,14 +23,14 @@ with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
 scenario = load_scenario(scenario_name)
 scenario.border_share = float(os.environ.get("BORDER", 0))
 cell = build_workcell(cfg, scenario, seed=seed)
-ws = cell.scene._world.workspace
+ws = cell.workspace
 edge_distances, in_workspace = [], []
 start = time.time()
 for run in range(runs):
     cell.rng = np.random.default_rng([seed, run])
     cell.reset()
     in_workspace.append(cell.scene.count_in_workspace())
-    for c in cell.scene._centres().values():
+    for c in cell.scene.object_centres().values():
         x, y = c[0], c[1]
         edge_distances.append(min(x - ws.x_min, ws.x_max - x, y - ws.y_min, ws.y_max - y))
 d = np.array(edge_distances)

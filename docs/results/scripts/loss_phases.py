@@ -6,68 +6,64 @@ prints one ``LOSS`` line: the action, the lost object and its shape, where it wa
 ended, and how far it moved in each phase of the action (approach, descend, close, lift, home for a
 grasp; approach, descend, stroke, rise, home for a push), from snapshots of every object's position
 taken after each arm motion and each gripper close. A measurement aid for docs/EXPERIMENTS.md
-section 23; it changes nothing the evaluation does.
+section 23; it changes nothing the evaluation does: it listens to the workcell's actions
+(``Workcell.action_listeners``) and the simulated devices' commands (``motion_listeners``).
 """
 import sys
 
 import numpy as np
 
-from pushgrasp import workcell
+from pushgrasp.apps import build
 
-_execute = workcell.Workcell.execute
 PHASES = {"grasp": ["approach", "descend", "lift", "home"],
           "push": ["approach", "descend", "stroke", "rise", "home"]}
 
 
-def execute(self, action, heightmaps):
-    scene, world = self.scene, self.scene._world
+def describe_losses(cell) -> None:
+    """Listen to ``cell`` and print a LOSS line for every object an action loses."""
+    scene = cell.scene
+    action_state: dict = {}  # the action running: its phases, labels and objects out before
 
-    def snapshot():
-        return {o.name: world.data.qpos[o.qpos_adr:o.qpos_adr + 3].copy()
-                for o in scene.live_objects()}
+    def on_motion(event) -> None:
+        if not action_state:
+            return
+        phases = action_state["phases"]
+        if event.device == "arm" and event.command == "execute" and event.error is None:
+            label = next(action_state["names"], "move")
+            if label == "lift" and all(p != "close" for p, _ in phases):
+                label = "home"  # a blocked descent goes home without closing or lifting
+            phases.append((label, scene.object_centres()))
+        elif event.device == "gripper" and event.command == "close":
+            phases.append(("close", scene.object_centres()))
 
-    phases = [("start", snapshot())]
-    arm, gripper = self.arm, self.gripper
-    arm_execute, gripper_close = arm.execute, gripper.close
-    names = iter(PHASES[action.primitive])
+    def on_action(action, outcome) -> None:
+        if outcome is None:
+            action_state.update(phases=[("start", scene.object_centres())],
+                                names=iter(PHASES[action.primitive]),
+                                out_before=set(scene.objects_out()))
+            return
+        phases, out_before = action_state["phases"], action_state["out_before"]
+        action_state.clear()
+        centres = scene.object_centres()
+        for name in sorted(set(scene.objects_out()) - out_before):
+            obj = next(o for o in scene.objects if o.name == name)
+            end = centres[name]
+            moves, prev = [], phases[0][1][name]
+            for phase, snap in phases[1:]:
+                if name in snap:
+                    moves.append(f"{phase}:{np.linalg.norm(snap[name][:2] - prev[:2]) * 100:.1f}cm")
+                    prev = snap[name]
+            moves.append(f"after:{np.linalg.norm(end[:2] - prev[:2]) * 100:.1f}cm")
+            print(f"LOSS {action.primitive} ok={outcome.grasp_success} at "
+                  f"{np.round(outcome.position, 3)} th={outcome.theta:.2f} obj {name} "
+                  f"{getattr(obj.spec, 'shape', '?')} from {np.round(phases[0][1][name], 3)} to "
+                  f"{np.round(end, 3)} | {' '.join(moves)}", flush=True)
 
-    def move(*a, **k):
-        r = arm_execute(*a, **k)
-        label = next(names, "move")
-        if label == "lift" and all(p != "close" for p, _ in phases):
-            label = "home"  # a blocked descent goes home without closing or lifting
-        phases.append((label, snapshot()))
-        return r
-
-    def close(*a, **k):
-        try:
-            return gripper_close(*a, **k)
-        finally:
-            phases.append(("close", snapshot()))
-
-    arm.execute, gripper.close = move, close
-    out_before = set(scene.objects_out())
-    try:
-        outcome = _execute(self, action, heightmaps)
-    finally:
-        arm.execute, gripper.close = arm_execute, gripper_close
-    for name in sorted(set(scene.objects_out()) - out_before):
-        obj = next(o for o in scene.objects if o.name == name)
-        end = world.data.qpos[obj.qpos_adr:obj.qpos_adr + 3].copy()
-        moves, prev = [], phases[0][1][name]
-        for phase, snap in phases[1:]:
-            if name in snap:
-                moves.append(f"{phase}:{np.linalg.norm(snap[name][:2] - prev[:2]) * 100:.1f}cm")
-                prev = snap[name]
-        moves.append(f"after:{np.linalg.norm(end[:2] - prev[:2]) * 100:.1f}cm")
-        print(f"LOSS {action.primitive} ok={outcome.grasp_success} at "
-              f"{np.round(outcome.position, 3)} th={outcome.theta:.2f} obj {name} "
-              f"{getattr(obj.spec, 'shape', '?')} from {np.round(phases[0][1][name], 3)} to "
-              f"{np.round(end, 3)} | {' '.join(moves)}", flush=True)
-    return outcome
+    cell.action_listeners.append(on_action)
+    scene.world.motion_listeners.append(on_motion)
 
 
-workcell.Workcell.execute = execute
+build.WORKCELL_HOOKS.append(describe_losses)
 
 if __name__ == "__main__":
     from pushgrasp.apps.eval import main

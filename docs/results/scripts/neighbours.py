@@ -8,7 +8,7 @@ def nearest_distances(scene, cutoff: float = 0.01) -> dict[str, float]:
     """Name -> distance (m) from each live object to the nearest other one. ``mj_geomDistance``
     searches no farther than ``cutoff`` and returns ``cutoff`` beyond it, so an object with no
     neighbour that close gets ``cutoff`` (``inf`` only when it is the scene's one object)."""
-    m, d = scene._world.model, scene._world.data
+    m, d = scene.world.model, scene.world.data
     owner = {g: o.name for o in scene.live_objects()
              for g in range(m.body_geomadr[o.body_id],
                             m.body_geomadr[o.body_id] + m.body_geomnum[o.body_id])}

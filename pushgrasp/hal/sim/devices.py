@@ -1,7 +1,9 @@
 """The simulated UR5, RG2 and D435 behind ``pushgrasp.hal.interfaces``.
 
-All three act on one ``SimWorld``; motion is simulated by stepping the world's physics, so a
-``SimArm.execute`` returns after the simulated motion is done (much faster than real time).
+All three act on one ``physics.SimPhysics`` (a ``SimWorld``); motion is simulated by stepping its
+physics, so a ``SimArm.execute`` returns after the simulated motion is done (much faster than real
+time). Every arm motion and gripper command ends with a ``MotionEvent`` to the world's
+``motion_listeners`` (what a measurement of a primitive's phases hooks into).
 
 Arm control (chosen by measured tracking error, see ``ArmConfig.controller``): computed torque at
 the physics rate, tau = M(q) (qdd_d + Kp (q_d - q) + Kd (qd_d - qd)) + C(q, qd) qd + G(q) + f_v qd,
@@ -18,8 +20,9 @@ from __future__ import annotations
 
 import os
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TypeVar
 
 import mujoco
 import numpy as np
@@ -34,14 +37,15 @@ from pushgrasp.hal.interfaces import (
     HardwareError,
     HardwareTimeout,
     JointTrajectory,
+    MotionEvent,
     NotConnected,
     OutOfWorkspace,
     RGBDFrame,
 )
 from pushgrasp.hal.sim.model import ARM_JOINTS, CAMERA_NAME
+from pushgrasp.hal.sim.physics import SimPhysics
 
-if TYPE_CHECKING:
-    from pushgrasp.hal.sim.world import SimWorld
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -64,7 +68,7 @@ class TrackingReport:
 
 
 class _SimDevice:
-    def __init__(self, world: SimWorld) -> None:
+    def __init__(self, world: SimPhysics) -> None:
         self._world = world
         self._connected = True
 
@@ -82,6 +86,17 @@ class _SimDevice:
         if not self._connected:
             raise NotConnected(f"{type(self).__name__} is disconnected; call connect() first")
 
+    def _reported(self, device: str, command: str, run: Callable[[], T]) -> T:
+        """``run()``, then a ``MotionEvent`` to the world's motion listeners (with the error it
+        raised, if any, which is raised on)."""
+        try:
+            result = run()
+        except BaseException as exc:
+            self._world.notify_motion(MotionEvent(device, command, exc))
+            raise
+        self._world.notify_motion(MotionEvent(device, command))
+        return result
+
 
 def _samples(trajectory: JointTrajectory, duration: float, dt: float, n: int
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -97,7 +112,7 @@ def _samples(trajectory: JointTrajectory, duration: float, dt: float, n: int
     return out[0], out[1], out[2]
 
 
-def _tracking_errors(world: SimWorld, q_d: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+def _tracking_errors(world: SimPhysics, q_d: np.ndarray, q: np.ndarray) -> tuple[float, float]:
     """Max joint error (rad) over all steps and max fingertip distance (m) between the desired
     and the reached joints, the latter from exact forward kinematics at 125 Hz (every 4th 2 ms
     step, the UR5 CB3's control rate) and at the step of the largest joint error."""
@@ -113,7 +128,7 @@ def _tracking_errors(world: SimWorld, q_d: np.ndarray, q: np.ndarray) -> tuple[f
 class SimArm(_SimDevice, Arm):
     """The UR5 in MuJoCo, tracking joint trajectories with computed-torque control."""
 
-    def __init__(self, world: SimWorld) -> None:
+    def __init__(self, world: SimPhysics) -> None:
         super().__init__(world)
         self.last_tracking: TrackingReport | None = None
         # the reports of the last executed motions, newest last (a primitive runs several)
@@ -153,6 +168,9 @@ class SimArm(_SimDevice, Arm):
     def execute(self, trajectory: JointTrajectory, stop_on_contact: bool = False) -> None:
         """Track ``trajectory`` at the physics rate, then hold its end until settled.
 
+        Each call ends with a ``MotionEvent("arm", "execute", error)`` to the world's
+        ``motion_listeners``.
+
         ``stop_on_contact`` with ``arm.contact_stop_force > 0``: after each step the net contact
         force on the gripper is read (``SimWorld.gripper_contact_force``); above the threshold
         the arm holds the joints it has reached, settles there and ``ContactStop`` is raised.
@@ -161,6 +179,9 @@ class SimArm(_SimDevice, Arm):
         ``HardwareTimeout`` if the arm does not settle within ``arm.settle_timeout`` s (simulated)
         after the end (an arm then at rest within ``arm.settle_rest_tolerance`` of the end is
         accepted: a light steady load, not a block), ``SimulationFault`` if the physics diverges."""
+        self._reported("arm", "execute", lambda: self._execute(trajectory, stop_on_contact))
+
+    def _execute(self, trajectory: JointTrajectory, stop_on_contact: bool) -> None:
         self._require()
         w = self._world
         duration = float(trajectory.duration)
@@ -190,7 +211,7 @@ class SimArm(_SimDevice, Arm):
         stop_force = float(a.contact_stop_force) if stop_on_contact else 0.0
         contact = None
         for k in range(n):
-            w._arm_target = (q_d[k], qd_d[k], qdd_d[k])
+            w.set_arm_target(q_d[k], qd_d[k], qdd_d[k])
             w.step_once()
             qs[k] = qpos[:6]
             if k % 50 == 49:
@@ -249,7 +270,7 @@ class SimArm(_SimDevice, Arm):
 class SimGripper(_SimDevice, Gripper):
     """The RG2: two force-limited finger servos, the commanded gap ramped at ``closing_speed``."""
 
-    def __init__(self, world: SimWorld) -> None:
+    def __init__(self, world: SimPhysics) -> None:
         super().__init__(world)
         g = world.cfg.gripper
         self.max_width = g.max_width
@@ -259,9 +280,7 @@ class SimGripper(_SimDevice, Gripper):
 
     def width(self) -> float:
         self._require()
-        w = self._world
-        # the end stops are soft: at 40 N the closed fingers overlap by < 1 mm; report 0 then
-        return float(np.clip(w.data.qpos[w.finger_qpos].sum(), 0.0, self.max_width))
+        return self._world.finger_width
 
     def grasp_detected(self) -> bool:
         """Eq. 42: success if the fingers stopped apart by more than ``gripper.detect_width``."""
@@ -269,6 +288,10 @@ class SimGripper(_SimDevice, Gripper):
         return self.width() > self._world.cfg.gripper.detect_width
 
     def open(self, width: float | None = None) -> None:
+        """Open to ``width`` (default: fully); ends with a ``MotionEvent("gripper", "open")``."""
+        self._reported("gripper", "open", lambda: self._open(width))
+
+    def _open(self, width: float | None) -> None:
         self._require()
         target = self.max_width if width is None else float(width)
         if not np.isfinite(target) or not 0.0 <= target <= self.max_width + 1e-9:
@@ -276,6 +299,11 @@ class SimGripper(_SimDevice, Gripper):
         self._move(target / 2, self._force, stop_on_stall=False)
 
     def close(self, force: float | None = None) -> float:
+        """Close with ``force`` N (default ``gripper.default_force``) until the fingers stall;
+        returns the width; ends with a ``MotionEvent("gripper", "close")``."""
+        return self._reported("gripper", "close", lambda: self._close(force))
+
+    def _close(self, force: float | None) -> float:
         self._require()
         f = self._world.cfg.gripper.default_force if force is None else float(force)
         if not np.isfinite(f):
@@ -337,7 +365,7 @@ def _preload_triton() -> None:
         pass
 
 
-def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
     """An offscreen renderer, headless even if MuJoCo was imported before ``MUJOCO_GL=egl`` was
     set: it then picked GLFW, which needs a display, so without one the EGL context is swapped
     in first (after a failed GLFW attempt MuJoCo's GL state cannot be recovered)."""
@@ -359,7 +387,7 @@ def _make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Ren
 class SimCamera(_SimDevice, Camera):
     """The D435: MuJoCo's offscreen renderer for colour and planar depth at 640 x 480."""
 
-    def __init__(self, world: SimWorld, rng: np.random.Generator) -> None:
+    def __init__(self, world: SimPhysics, rng: np.random.Generator) -> None:
         super().__init__(world)
         c = world.cfg.camera
         self._rng = rng
@@ -402,7 +430,7 @@ class SimCamera(_SimDevice, Camera):
         if self._renderer is None or self._renderer_model is not w.model:
             if self._renderer is not None:
                 self._renderer.close()
-            self._renderer = _make_renderer(w.model, self._intrinsics.height,
+            self._renderer = make_renderer(w.model, self._intrinsics.height,
                                             self._intrinsics.width)
             self._renderer_model = w.model
         return self._renderer

@@ -1,7 +1,7 @@
 """The MuJoCo model of the cell, built at run time with ``mujoco.MjSpec``: UR5 + RG2 + D435 + table.
 
 Its names (bodies, joints, actuators, camera, collision bits), ``build_spec`` and the
-``SimulationFault`` its physics raises; ``world.SimWorld`` compiles and steps it.
+``SimulationFault`` its physics raises; ``physics.SimPhysics`` compiles and steps it.
 
 Frames: the MuJoCo world frame *is* the UR controller's ``base`` frame (URDF ``base``), so every
 pose the simulator reports is already in the robot frame. The URDF's ``base_link`` is therefore

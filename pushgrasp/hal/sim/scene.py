@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -38,14 +38,11 @@ from pushgrasp.hal.sim.model import (
     SimulationFault,
 )
 from pushgrasp.hal.sim.objects import euler_to_matrix
-
-if TYPE_CHECKING:
-    from pushgrasp.hal.sim.world import SimWorld
+from pushgrasp.hal.sim.physics import SimPhysics
 
 log = logging.getLogger(__name__)
 
 PARK_X = 2.0  # m: removed objects are parked on the table plane from here on, far out of view
-_BAD_STATE_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
 
 
 DROP_ATTEMPTS = 3  # random drops tried when a fault cuts the settle short
@@ -102,7 +99,7 @@ def _mat2quat(R: np.ndarray) -> np.ndarray:
 class Scene:
     """Scene manager of a ``SimWorld`` (``world.scene``)."""
 
-    def __init__(self, world: SimWorld,
+    def __init__(self, world: SimPhysics,
                  add_object: Callable[[mujoco.MjsBody, Any], None] | None = None,
                  random_specs: Callable[[int, np.random.Generator, Any], list] | None = None
                  ) -> None:
@@ -116,6 +113,11 @@ class Scene:
         self.settle_fault: str | None = None  # the fault that cut the last settle short, if any
         self._last: tuple[str, Any] = ("reset", {"n_objects": 0})
         self._watch: tuple[list[SceneObject], np.ndarray] | None = None
+
+    @property
+    def world(self) -> SimPhysics:
+        """The physics the scene's objects live in (its ``model`` and ``data``)."""
+        return self._world
 
     # -- object library --------------------------------------------------------------------
     def _library(self):
@@ -216,7 +218,7 @@ class Scene:
                 g.conaffinity = OBJECT_AFFINITY
             names.append(name)
         w.after_step, self._watch = None, None  # a lift watch does not survive a rebuild
-        w._install(spec.compile())
+        w.install_model(spec.compile())
         m, d = w.model, w.data
         self.objects = []
         for name, s in zip(names, specs, strict=True):
@@ -432,10 +434,6 @@ class Scene:
             out.append(float(np.linalg.norm(v[:3]) + np.linalg.norm(v[3:]) * o.radius))
         return np.array(out)
 
-    def max_speed(self) -> float:
-        speeds = self.object_speeds()
-        return float(speeds.max()) if speeds.size else 0.0
-
     def object_poses(self) -> dict[str, np.ndarray]:
         """4x4 pose in base of every object still in the scene (removed ones excluded), read
         from the free joints, so it is current even right after a state edit."""
@@ -459,8 +457,9 @@ class Scene:
         return {o.name: (boxes[i, 0].copy(), boxes[i, 1].copy())
                 for i, o in enumerate(self.objects) if not o.removed}
 
-    def _centres(self) -> dict[str, np.ndarray]:
-        """Object frame origins (the object library puts them at the bounding-box centre)."""
+    def object_centres(self) -> dict[str, np.ndarray]:
+        """Base-frame position of every live object's frame origin (the object library puts it
+        at the bounding-box centre), read from the free joints."""
         d = self._world.data
         return {o.name: d.qpos[o.qpos_adr:o.qpos_adr + 3].copy() for o in self.live_objects()}
 
@@ -471,7 +470,7 @@ class Scene:
         ceiling is not inside."""
         ws = self._world.workspace
         grow = -float(self._world.cfg.scene.out_margin)
-        return [n for n, c in self._centres().items()
+        return [n for n, c in self.object_centres().items()
                 if ws.contains(c[0], c[1], margin=grow)
                 and ws.z_table <= c[2] <= ws.z_table + ws.z_max]
 
@@ -518,7 +517,7 @@ class Scene:
         successful grasp); return how many were removed."""
         w = self._world
         limit = w.workspace.z_table + w.cfg.scene.lifted_height
-        centres = self._centres()
+        centres = self.object_centres()
         lifted = [o for o in self.live_objects() if centres[o.name][2] > limit]
         for o in lifted:
             self.remove(o.name)
@@ -549,33 +548,13 @@ class Scene:
         """A description of a simulation fault (NaN state, exploding velocity, deep
         penetration), or None."""
         w = self._world
-        d = w.data
-        s = w.cfg.scene
-        if w.fatal_error is not None:
-            return w.fatal_error
-        for field in ("qpos", "qvel", "qacc", "ctrl"):
-            values = getattr(d, field)
-            if not np.all(np.isfinite(values)):
-                index = int(np.argmin(np.isfinite(values)))
-                return f"non-finite (NaN/Inf) {field} at index {index}"
-        bad = [x for x in w.new_warnings() if x.split(" ")[0] in _BAD_STATE_WARNINGS]
-        if bad:
-            return "MuJoCo reset a diverged state (" + ", ".join(bad) + ")"
+        fault = w.state_fault()
+        if fault is not None:
+            return fault
         for o, v in zip(self.live_objects(), self.object_speeds(), strict=True):
-            if v > s.fault_speed:
+            if v > w.cfg.scene.fault_speed:
                 return f"exploding velocity: {o.name} at {v:.1f} m/s"
-        arm_speed = float(np.abs(d.qvel[w.arm_dof]).max())
-        if arm_speed > 20.0:
-            return f"exploding velocity: arm joint at {arm_speed:.1f} rad/s"
-        if d.ncon:
-            dist = d.contact.dist[: d.ncon]
-            k = int(np.argmin(dist))
-            if dist[k] < -s.fault_penetration:
-                g1, g2 = d.contact.geom1[k], d.contact.geom2[k]
-                n1 = w.model.geom(g1).name or f"geom {g1}"
-                n2 = w.model.geom(g2).name or f"geom {g2}"
-                return f"deep penetration: {n1} and {n2} overlap by {-dist[k] * 1000:.1f} mm"
-        return None
+        return w.motion_fault()
 
     def recover(self) -> str | None:
         """Rebuild the scene the way it was last made (``reset``'s arguments: the same count,
