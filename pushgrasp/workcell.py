@@ -49,7 +49,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pushgrasp.hal.interfaces import Arm, Camera, Gripper, HardwareError, OutOfWorkspace, Scene
+from pushgrasp.hal.interfaces import (
+    Arm,
+    Camera,
+    Gripper,
+    HardwareError,
+    OutOfWorkspace,
+    Scene,
+    SceneSampler,
+)
 from pushgrasp.workspace import Workspace
 
 if TYPE_CHECKING:  # imported for types only; the real modules load lazily (see _default_*)
@@ -217,22 +225,17 @@ class Workcell:
     """Observe heightmaps and execute push/grasp actions on a robot, simulated or real.
 
     ``scene`` is the simulation's scene manager (``hal.sim``), or None on the real robot.
-    ``testcase`` (a list of ``hal.sim.objects.ObjectSpec``) makes ``reset()`` reload a test case
-    instead of dropping ``n_objects`` random training blocks (the paper trains with 10);
-    ``shapes`` drops those library shapes instead (``resting``: upright at random yaws);
-    ``border_share`` of them start at the workspace border (``scenario.border_share``);
-    ``layout="packed"`` places them in clusters packed 2 mm apart (``scenario.layout``).
+    ``sampler`` (``hal.sim.samplers``: a random or border drop, packed grids, a test case) is how
+    ``reset()`` arranges the scene, resized to ``n_objects`` objects (the paper trains with 10);
+    None: ``n_objects`` random training blocks dropped.
     """
 
     def __init__(self, arm: Arm, gripper: Gripper, camera: Camera, workspace: Workspace,
                  primitive_cfg: Any, cfg: WorkcellConfig | None = None, scene: Scene | None = None,
-                 testcase: Sequence[Any] | None = None, n_objects: int = 10, seed: int = 0,
+                 sampler: SceneSampler | None = None, n_objects: int = 10, seed: int = 0,
                  heightmap_fn: Callable | None = None, push_fn: Callable | None = None,
                  grasp_fn: Callable | None = None,
-                 manual_reset: Callable[[str], Any] | None = None,
-                 shapes: Sequence[str] | None = None, resting: bool = False,
-                 border_share: float = 0.0, border_band: float = 0.03,
-                 layout: str = "drop") -> None:
+                 manual_reset: Callable[[str], Any] | None = None) -> None:
         self.arm, self.gripper, self.camera = arm, gripper, camera
         self.workspace = workspace
         self.primitive_cfg = primitive_cfg
@@ -240,17 +243,11 @@ class Workcell:
         # what the heightmaps cover: the workspace and the view margin around it
         self.view = workspace.grown(self.cfg.view_margin_pixels)
         self.scene = scene
-        self.testcase = list(testcase) if testcase is not None else None
+        self.sampler = sampler
         if n_objects < 1:
             raise ValueError(f"a workcell drops at least 1 object on reset, got n_objects="
                              f"{n_objects}")
         self.n_objects = int(n_objects)
-        self.shapes = tuple(shapes) if shapes is not None else None
-        self.resting = bool(resting)
-        self.border_share, self.border_band = float(border_share), float(border_band)
-        if layout not in ("drop", "packed"):
-            raise ValueError(f"layout must be 'drop' or 'packed', got {layout!r}")
-        self.layout = layout
         self.rng = np.random.default_rng(seed)
         self._heightmap_fn = heightmap_fn or _default_heightmaps
         self._push_fn = push_fn or _default_push
@@ -261,6 +258,21 @@ class Workcell:
         self._expected: int | None = None  # objects that should be in the workspace (sim)
         self._fault: str | None = None
         self.action_listeners: list[ActionListener] = []
+
+    @property
+    def testcase(self) -> list[Any] | None:
+        """The objects every reset places (a test-case sampler), or None where they are drawn."""
+        objects = self.sampler.objects if self.sampler is not None else None
+        return list(objects) if objects is not None else None
+
+    @testcase.setter
+    def testcase(self, objects: Sequence[Any]) -> None:
+        """Place exactly ``objects`` at every reset from now on (e.g. a case moved between
+        runs)."""
+        if self.sampler is None:
+            raise ValueError("this workcell has no scene sampler to place a test case with; "
+                             "build it with sampler=hal.sim.samplers.TestCase(objects)")
+        self.sampler = self.sampler.placing(objects)
 
     # -- construction ------------------------------------------------------------------------
 
@@ -385,9 +397,10 @@ class Workcell:
         return RESET_EMPTY if occupied < self.cfg.empty_pixels else None
 
     def reset(self, n_objects: int | None = None) -> None:
-        """Simulation: reload the test case, or drop ``n_objects`` (default ``self.n_objects``)
-        random training blocks. Real robot: open the gripper and wait for the operator to
-        re-spread the objects (``manual_reset(message)``, e.g. ``input``; None: do not wait)."""
+        """Simulation: a new scene from the sampler for ``n_objects`` (default
+        ``self.n_objects``; a test case places its own objects). Real robot: open the gripper
+        and wait for the operator to re-spread the objects (``manual_reset(message)``, e.g.
+        ``input``; None: do not wait)."""
         self._fault = None
         self._last = None
         if self.scene is None:
@@ -396,17 +409,8 @@ class Workcell:
                 self._manual_reset(f"[workcell] spread {int(n_objects or self.n_objects)} objects "
                                    f"in the workspace, then press Enter ")
             return
-        if self.testcase is not None:
-            self.scene.place(self.testcase)
-        else:
-            drop = {"shapes": self.shapes} if self.shapes is not None else {}
-            if self.resting:
-                drop["resting"] = True
-            if self.border_share:
-                drop.update(border_share=self.border_share, border_band=self.border_band)
-            if self.layout != "drop":
-                drop["layout"] = self.layout
-            self.scene.reset(int(n_objects or self.n_objects), rng=self.rng, **drop)
+        n = int(n_objects or self.n_objects)
+        self.scene.reset(n if self.sampler is None else self.sampler.resized(n), rng=self.rng)
         self._expected = int(self.scene.count_in_workspace())
 
     # -- internals ---------------------------------------------------------------------------

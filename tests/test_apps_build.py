@@ -45,7 +45,7 @@ def test_training_on_mixed_shapes_drops_blocks_and_toys(cfgs):
 
     import numpy as np
 
-    from pushgrasp.hal.sim.objects import SHAPES, TOY_SHAPES, TRAINING_SHAPES
+    from pushgrasp.hal.sim.shapes import SHAPES, TOY_SHAPES, TRAINING_SHAPES
 
     sc = dataclasses.replace(load_scenario("train"), shapes="mixed")
     cell = build_workcell(cfgs["sim"], sc, seed=1)
@@ -75,7 +75,7 @@ def test_heldout_novel_scenario_drops_held_out_shapes_upright(cfgs):
     paper's random scenarios still drop training blocks."""
     import numpy as np
 
-    from pushgrasp.hal.sim.objects import HELDOUT_SHAPES
+    from pushgrasp.hal.sim.shapes import HELDOUT_SHAPES
 
     sc = load_scenario("heldout_novel")
     assert (sc.kind, sc.n_objects, sc.shapes, sc.orientation) == (
@@ -89,11 +89,13 @@ def test_heldout_novel_scenario_drops_held_out_shapes_upright(cfgs):
                                         -1.0, 1.0)))
     assert tilt.max() < 45.0 and np.median(tilt) < 5.0  # upright, or leaning on a neighbour
     from pushgrasp.apps.config import SCENARIO_SHAPE_SETS
-    from pushgrasp.hal.sim.objects import SHAPE_SETS
+    from pushgrasp.hal.sim.shapes import SHAPE_SETS
 
     assert set(SCENARIO_SHAPE_SETS) == set(SHAPE_SETS)  # the config names every library set
+    from pushgrasp.hal.sim.samplers import RandomDrop
+
     blocks = build_workcell(cfgs["sim"], load_scenario("random26"), seed=0)
-    assert blocks.shapes is None and not blocks.resting
+    assert blocks.sampler == RandomDrop(26)  # VPG's drop of training blocks
     with pytest.raises(ValueError, match="scenario.shapes must be one of blocks|novel|heldout"):
         ScenarioConfig(name="x", shapes="tools")
     with pytest.raises(ValueError, match="scenario.orientation must be random|resting"):
@@ -132,7 +134,7 @@ def test_scenario_layout_packed_places_packed_clusters_and_bad_values_are_refuse
     cell.reset()
     scene = cell.scene
     assert len(scene.objects) == 10 and scene.count_in_workspace() == 10
-    m, d = scene._world.model, scene._world.data
+    m, d = scene.world.model, scene.world.data
     geoms = {o.name: range(m.body_geomadr[o.body_id], m.body_geomadr[o.body_id]
                            + m.body_geomnum[o.body_id]) for o in scene.objects}
     fromto = np.zeros(6)
@@ -152,5 +154,6 @@ def test_scenario_layout_packed_places_packed_clusters_and_bad_values_are_refuse
         ScenarioConfig(name="x", layout="grid")
     with pytest.raises(ValueError, match="scenario.layout=packed packs blocks"):
         ScenarioConfig(name="x", layout="packed", shapes="mixed")
-    with pytest.raises(ValueError, match="layout must be 'drop' or 'packed'"):
-        scene.reset(3, layout="pile")
+    from pushgrasp.hal.sim.samplers import PackedGrid
+
+    assert cell.sampler == PackedGrid(10)

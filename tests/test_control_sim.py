@@ -139,7 +139,7 @@ def test_novel_objects_are_graspable_but_not_trivially(world, shape_set):
     """Grasp each novel (held-out novel, training toy) object at the centre of its largest
     part, jaw at 0, 45 and 90 degrees to the object's x axis: every object can be grasped, not
     every grasp succeeds."""
-    from pushgrasp.hal.sim.objects import SHAPE_SETS, SHAPES
+    from pushgrasp.hal.sim.shapes import SHAPE_SETS, SHAPES
 
     results = {}
     for name in SHAPE_SETS[shape_set]:
@@ -165,7 +165,7 @@ def test_novel_objects_are_graspable_but_not_trivially(world, shape_set):
 def _grasp_held(world, name, dx, theta, cfg):
     """Grasp ``name`` (lying at (-0.5, 0), yaw 0) ``dx`` along its x axis from its origin, the
     top of its bounding box as the surface height; True when it is still in the hand at home."""
-    from pushgrasp.hal.sim.objects import SHAPES
+    from pushgrasp.hal.sim.shapes import SHAPES
 
     info = SHAPES[name]
     world.scene.place([ObjectSpec(name, (0.5, 0.5, 0.5),

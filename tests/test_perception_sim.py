@@ -17,7 +17,8 @@ from pushgrasp.bench.perception import flat_top_mask, sim_true_heights  # noqa: 
 from pushgrasp.control.config import PrimitiveConfig  # noqa: E402
 from pushgrasp.control.primitives import push  # noqa: E402
 from pushgrasp.hal.sim.config import SimConfig  # noqa: E402
-from pushgrasp.hal.sim.objects import SHAPES, ObjectSpec  # noqa: E402
+from pushgrasp.hal.sim.objects import ObjectSpec  # noqa: E402
+from pushgrasp.hal.sim.shapes import SHAPES  # noqa: E402
 from pushgrasp.hal.sim.world import SimWorld  # noqa: E402
 from pushgrasp.perception.change import change_detected, changed_pixels, pdd  # noqa: E402
 from pushgrasp.perception.config import ChangeConfig  # noqa: E402

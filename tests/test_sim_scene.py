@@ -144,10 +144,11 @@ def test_injected_nan_is_detected_and_recovered_by_a_scene_reset():
 def test_recovery_rebuilds_a_scene_of_the_same_kind():
     """A fault in a packed or held-out-shape scene is recovered with a new scene made the same
     way (the same layout and shapes), not with a drop of training blocks."""
-    from pushgrasp.hal.sim.objects import SHAPE_SETS
+    from pushgrasp.hal.sim.samplers import PackedGrid, RandomDrop
+    from pushgrasp.hal.sim.shapes import SHAPE_SETS
 
     world = SimWorld(SimConfig(), seed=3)
-    world.scene.reset(6, layout="packed")
+    world.scene.reset(PackedGrid(6))
     world.data.qvel[world.scene.objects[0].dof_adr] = np.nan
     assert world.scene.recover() is not None
     specs = [o.spec for o in world.scene.objects]
@@ -155,7 +156,7 @@ def test_recovery_rebuilds_a_scene_of_the_same_kind():
     assert len(specs) == 6 and all(s.position[2] < 0.06 and s.euler[:2] == (0.0, 0.0)
                                    for s in specs)
     heldout = SHAPE_SETS["heldout"]
-    world.scene.reset(4, shapes=heldout, resting=True)
+    world.scene.reset(RandomDrop(4, shapes=heldout, resting=True))
     world.data.qvel[world.scene.objects[1].dof_adr] = np.nan
     world.scene.recover()
     assert len(world.scene.objects) == 4
@@ -261,19 +262,21 @@ def test_out_margin_keeps_an_object_just_past_the_edge_in_play():
 
 
 def test_border_share_drops_objects_at_the_edge_and_keeps_them_in_play():
-    """``scene.reset(border_share=...)``: after the drop settles, objects lie at the edge far
+    """``scene.reset(BorderDrop(...))``: after the drop settles, objects lie at the edge far
     more often than in the default drop, and every object is still over the workspace."""
     def near_edge(world):
         ws = world.workspace
         return sum(min(c[0] - ws.x_min, ws.x_max - c[0], c[1] - ws.y_min, ws.y_max - c[1]) < 0.04
                    for c in (T[:3, 3] for T in world.scene.object_poses().values()))
 
+    from pushgrasp.hal.sim.samplers import BorderDrop
+
     counts = {}
     for share in (0.0, 0.5):
         world = SimWorld(SimConfig(), seed=21)
         n = 0
         for k in range(4):
-            world.scene.reset(10, rng=np.random.default_rng(k), border_share=share)
+            world.scene.reset(BorderDrop(10, border_share=share), rng=np.random.default_rng(k))
             assert world.scene.count_in_workspace() == 10 and world.scene.objects_out() == []
             n += near_edge(world)
         counts[share] = n

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from pushgrasp.hal.sim import testcases as tc
-from pushgrasp.hal.sim.objects import NOVEL_SHAPES, SHAPES, TRAINING_SHAPES, ObjectSpec
+from pushgrasp.hal.sim.objects import ObjectSpec
+from pushgrasp.hal.sim.shapes import NOVEL_SHAPES, SHAPES, TRAINING_SHAPES
 from pushgrasp.workspace import Workspace
 
 

@@ -63,14 +63,13 @@ class FakeScene:
         self.calls.append("recover")
         self.fault = None
 
-    def place(self, specs):
-        self.calls.append(("place", list(specs)))
-        self.n = len(specs)
-
-    def reset(self, n, rng=None):
+    def reset(self, sampler, rng=None):
         assert isinstance(rng, np.random.Generator)
-        self.calls.append(("reset", n))
-        self.n = n
+        if isinstance(sampler, int):
+            self.calls.append(("reset", sampler))
+        else:
+            self.calls.append((type(sampler).__name__, sampler.n_objects))
+        self.n = sampler if isinstance(sampler, int) else sampler.n_objects
 
 
 def hm(height):
@@ -253,12 +252,30 @@ def test_a_view_margin_widens_the_heightmap_and_keeps_targets_and_refusals_in_th
             WorkcellConfig(view_margin_pixels=bad)
 
 
-def test_testcase_reset_reloads_the_case():
+def test_reset_hands_the_scene_its_sampler_resized_to_the_count_asked_for():
+    """A random sampler is resized to ``reset(n)``'s count (the trainer's), a test case places
+    its own objects whatever the count; ``testcase`` swaps in another case (as evaluation's
+    jitter does); without a sampler the scene drops that many training blocks."""
+    from pushgrasp.hal.sim.objects import ObjectSpec
+    from pushgrasp.hal.sim.samplers import BorderDrop, TestCase
+
     scene = FakeScene()
     cell, _ = make_cell(scene=scene)
-    cell.testcase = ["a", "b"]
-    cell.reset()
-    assert scene.calls[-1] == ("place", ["a", "b"]) and cell.objects_left() == 2
+    cell.reset(4)
+    assert scene.calls[-1] == ("reset", 4)
+    with pytest.raises(ValueError, match="no scene sampler"):
+        cell.testcase = []
+    cell.sampler = BorderDrop(26, border_share=0.3)
+    assert cell.testcase is None
+    cell.reset(12)
+    assert scene.calls[-1] == ("BorderDrop", 12) and cell.sampler.n_objects == 26
+    a = ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025))
+    b = ObjectSpec("cube", (0.0, 1.0, 0.0), (-0.4, 0.0, 0.025))
+    cell.sampler = TestCase((a,))
+    cell.testcase = [a, b]
+    assert cell.sampler == TestCase((a, b)) and cell.testcase == [a, b]
+    cell.reset(7)
+    assert scene.calls[-1] == ("TestCase", 2) and cell.objects_left() == 2
 
 
 def test_context_manager_connects_all_devices():
@@ -281,10 +298,11 @@ def test_workcell_in_simulation():
     from pushgrasp.hal.sim import SimWorld
     from pushgrasp.hal.sim.config import SimConfig
     from pushgrasp.hal.sim.objects import ObjectSpec
+    from pushgrasp.hal.sim.samplers import TestCase
 
     world = SimWorld(SimConfig(), seed=0)
     cube = ObjectSpec("cube", (0.9, 0.2, 0.2), (-0.5, 0.05, 0.03))
-    cell = Workcell.from_world(world, PrimitiveConfig(), testcase=[cube])
+    cell = Workcell.from_world(world, PrimitiveConfig(), sampler=TestCase((cube,)))
     cell.reset()
     assert cell.objects_left() == 1 and cell.needs_reset() is None
     hm_ = cell.observe()
@@ -326,6 +344,7 @@ def test_object_dropped_on_the_way_home_counts_as_removed():
     from pushgrasp.hal.sim import SimWorld
     from pushgrasp.hal.sim.config import SimConfig
     from pushgrasp.hal.sim.objects import ObjectSpec
+    from pushgrasp.hal.sim.samplers import TestCase
 
     world = SimWorld(SimConfig(), seed=0)
     cube = ObjectSpec("cube", (0.9, 0.2, 0.2), (-0.5, 0.05, 0.025))
@@ -336,7 +355,7 @@ def test_object_dropped_on_the_way_home_counts_as_removed():
         world.step(500)  # 1 s: it lands on the table
         return ok
 
-    cell = Workcell.from_world(world, PrimitiveConfig(), testcase=[cube],
+    cell = Workcell.from_world(world, PrimitiveConfig(), sampler=TestCase((cube,)),
                                grasp_fn=slipping_grasp)
     cell.reset()
     hm_ = cell.observe()

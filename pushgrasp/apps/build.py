@@ -15,6 +15,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from pushgrasp.apps.config import ScenarioConfig, ScenarioKind, robot_backend, to_objects
+from pushgrasp.hal.interfaces import SceneSampler
 from pushgrasp.workcell import Workcell
 
 # called with every workcell ``build_workcell`` makes, in this process: where a measurement tool
@@ -62,6 +63,28 @@ def build_world(cfg: DictConfig, seed: int) -> Any:
     return RealCell(robot)
 
 
+def scene_sampler(scenario: ScenarioConfig) -> SceneSampler:
+    """The simulation's sampler of ``scenario``'s scenes (``hal.sim.samplers``): its test case,
+    packed grids (``layout=packed``), a border drop (``border_share > 0``) or VPG's random
+    drop, of ``n_objects`` objects of the shape set ``shapes`` (``orientation=resting``:
+    upright at random yaws)."""
+    from pushgrasp.hal.sim import samplers
+    from pushgrasp.hal.sim.shapes import SHAPE_SETS
+
+    if scenario.kind == ScenarioKind.testcase:
+        return samplers.TestCase(tuple(load_testcase(str(scenario.testcase))),
+                                 name=str(scenario.testcase))
+    n, shapes = max(int(scenario.n_objects), 1), SHAPE_SETS[scenario.shapes]
+    if scenario.layout == "packed":
+        return samplers.PackedGrid(n, shapes=shapes)
+    resting = scenario.orientation == "resting"
+    if scenario.border_share:
+        return samplers.BorderDrop(n, shapes=shapes, resting=resting,
+                                   border_share=scenario.border_share,
+                                   border_band=scenario.border_band)
+    return samplers.RandomDrop(n, shapes=shapes, resting=resting)
+
+
 def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
                    world: Any | None = None) -> Workcell:
     """A workcell for ``scenario`` over the robot of ``cfg`` (an existing ``world`` is reused)."""
@@ -69,14 +92,12 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
 
     objs = to_objects(cfg, "workcell", "primitives", "perception")
     world = world if world is not None else build_world(cfg, seed)
-    testcase = None
     n_objects = max(int(scenario.n_objects), 1)
     if scenario.kind == ScenarioKind.testcase:
         if getattr(world, "scene", None) is None:
             raise ValueError(f"scenario {scenario.name!r} loads a test case, which needs the "
                              f"simulation (robot=sim); on the real robot arrange it by hand and "
                              f"use a random scenario")
-        testcase = load_testcase(str(scenario.testcase))
     elif scenario.kind == ScenarioKind.testcase_dir:
         raise ValueError(f"scenario {scenario.name!r} is a folder of test cases: only "
                          f"pushgrasp-eval runs it (one row per file); train on scenario=train")
@@ -88,7 +109,6 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
         raise ValueError(f"scenario {scenario.name!r} sets layout={scenario.layout}, which "
                          f"places objects in the simulation (robot=sim); on the real robot "
                          f"pack them by hand and leave scenario.layout=drop")
-    shapes = None
     if scenario.kind == ScenarioKind.random and (scenario.shapes != "blocks"
                                                  or scenario.orientation != "random"):
         if getattr(world, "scene", None) is None:
@@ -96,18 +116,14 @@ def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
                              f"({scenario.orientation} orientations), which needs the simulation "
                              f"(robot=sim); on the real robot spread the objects by hand with "
                              f"scenario.shapes=blocks scenario.orientation=random")
-        from pushgrasp.hal.sim.objects import SHAPE_SETS
-
-        shapes = SHAPE_SETS[scenario.shapes]
+    scene = getattr(world, "scene", None)
     fill = objs["perception"].heightmap.fill
     cell = Workcell(world.arm, world.gripper, world.camera, world.workspace, objs["primitives"],
-                    objs["workcell"], scene=getattr(world, "scene", None), testcase=testcase,
+                    objs["workcell"], scene=scene,
+                    sampler=scene_sampler(scenario) if scene is not None else None,
                     n_objects=n_objects, seed=seed,
                     heightmap_fn=functools.partial(heightmaps, fill=fill),
-                    manual_reset=input if robot_backend(cfg) == "real" else None,
-                    shapes=shapes, resting=scenario.orientation == "resting",
-                    border_share=scenario.border_share, border_band=scenario.border_band,
-                    layout=scenario.layout)
+                    manual_reset=input if robot_backend(cfg) == "real" else None)
     for hook in WORKCELL_HOOKS:
         hook(cell)
     return cell

@@ -50,7 +50,7 @@ CONFIG_PATH = "pkg://pushgrasp.conf"
 ROBOT_SCHEMAS: dict[str, type] = {"sim": SimConfig, "real": RealConfig}
 
 
-SCENARIO_SHAPE_SETS = ("blocks", "novel", "heldout", "toys", "mixed")  # hal.sim.objects.SHAPE_SETS
+SCENARIO_SHAPE_SETS = ("blocks", "novel", "heldout", "toys", "mixed")  # hal.sim.shapes.SHAPE_SETS
 
 
 class ScenarioKind(Enum):

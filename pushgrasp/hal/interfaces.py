@@ -249,14 +249,48 @@ class Camera(Device):
 
 
 @runtime_checkable
+class SceneSampler(Protocol):
+    """How a scene reset arranges its objects (``hal.sim.samplers``: ``RandomDrop``,
+    ``BorderDrop``, ``PackedGrid``, ``TestCase``), built and validated once from the scenario.
+
+    ``draw(rng, workspace)`` returns the objects (``hal.sim.objects.ObjectSpec``) at their start
+    poses, drawn from the ``numpy.random.Generator`` in a fixed order; ``dropped``: the scene
+    drops them into place (else they start where they are); ``checked``: a bad arrangement is
+    the arrangement's error (a test case). ``objects``: the fixed objects of a test case (None
+    where they are drawn)."""
+
+    @property
+    def n_objects(self) -> int: ...
+
+    @property
+    def objects(self) -> Sequence[Any] | None: ...
+
+    @property
+    def dropped(self) -> bool: ...
+
+    @property
+    def checked(self) -> bool: ...
+
+    def draw(self, rng: Any, workspace: Any = None) -> list[Any]: ...
+
+    def resized(self, n_objects: int) -> SceneSampler:
+        """The same sampler for ``n_objects`` objects (a test case: itself)."""
+        ...
+
+    def placing(self, objects: Sequence[Any]) -> SceneSampler:
+        """A test case of exactly ``objects``."""
+        ...
+
+
+@runtime_checkable
 class Scene(Protocol):
     """The objects of a simulated cell, as the workcell resets, counts and edits them
     (``hal.sim.scene.Scene``). Objects are named; "in the workspace" means the object's centre
     lies over the workspace square, above the table and below the workspace ceiling."""
 
-    def reset(self, n_objects: int, rng: Any = None) -> None:
-        """Drop ``n_objects`` random objects and let them settle (``rng``: a
-        ``numpy.random.Generator``; None: the scene's own)."""
+    def reset(self, sampler: SceneSampler | int, rng: Any = None) -> None:
+        """Make a new scene with ``sampler`` (a number ``n``: ``n`` random training blocks) from
+        ``rng`` (a ``numpy.random.Generator``; None: the scene's own) and let it settle."""
         ...
 
     def place(self, specs: Sequence[Any]) -> None:

@@ -5,6 +5,7 @@ within 2 mm ("touching") and within 1 cm (MuJoCo geom distances), and the share 
 settles more than 4.5 cm above the table. LAYOUT=packed sets scenario.layout; MARGIN=<m> changes
 the random drop's margin (VPG's 0.10 m; a diagnosis, no config reaches it).
 Example: LAYOUT=packed python cluster_stats.py 0 30 train"""
+import dataclasses
 import json
 import os
 import sys
@@ -17,6 +18,7 @@ from neighbours import nearest_distances
 
 from pushgrasp.apps.build import build_workcell, load_scenario
 from pushgrasp.apps.config import CONFIG_MODULE, register
+from pushgrasp.hal.sim.samplers import RandomDrop
 
 register()
 seed, runs, scen, over = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4:]
@@ -25,10 +27,9 @@ with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
 sc = load_scenario(scen)
 if os.environ.get("LAYOUT"):
     sc.layout = os.environ["LAYOUT"]
-if os.environ.get("MARGIN"):
-    import pushgrasp.hal.sim.objects as objects
-    objects.random_training_specs.__kwdefaults__["margin"] = float(os.environ["MARGIN"])
 cell = build_workcell(cfg, sc, seed=seed)
+if os.environ.get("MARGIN") and isinstance(cell.sampler, RandomDrop):  # the drop's, not packed
+    cell.sampler = dataclasses.replace(cell.sampler, margin=float(os.environ["MARGIN"]))
 touch = near = high = total = 0
 t0 = time.time()
 for run in range(runs):

@@ -23,13 +23,15 @@ steps, which a window averages out, while real creep does not). MuJoCo's island 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from pushgrasp.hal.interfaces import SceneSampler
+from pushgrasp.hal.sim.mjcf import add_object
 from pushgrasp.hal.sim.model import (
     COLLIDE_OBJECT,
     COLLIDE_TABLE,
@@ -37,8 +39,9 @@ from pushgrasp.hal.sim.model import (
     OBJECT_BODY_PREFIX,
     SimulationFault,
 )
-from pushgrasp.hal.sim.objects import euler_to_matrix
 from pushgrasp.hal.sim.physics import SimPhysics
+from pushgrasp.hal.sim.rotations import euler_to_matrix, matrix_to_quat
+from pushgrasp.hal.sim.samplers import RandomDrop, TestCase
 
 log = logging.getLogger(__name__)
 
@@ -90,28 +93,18 @@ def _spec_matrix(spec: Any) -> np.ndarray:
     return pose_matrix(spec.pose)
 
 
-def _mat2quat(R: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).flatten())
-    return q
-
-
 class Scene:
     """Scene manager of a ``SimWorld`` (``world.scene``)."""
 
-    def __init__(self, world: SimPhysics,
-                 add_object: Callable[[mujoco.MjsBody, Any], None] | None = None,
-                 random_specs: Callable[[int, np.random.Generator, Any], list] | None = None
-                 ) -> None:
+    def __init__(self, world: SimPhysics) -> None:
         self._world = world
-        self._add_object = add_object
-        self._random_specs = random_specs
         self.objects: list[SceneObject] = []
         self.last_fault: str | None = None
         self.settled: bool = True
         self.settle_time: float = 0.0
         self.settle_fault: str | None = None  # the fault that cut the last settle short, if any
-        self._last: tuple[str, Any] = ("reset", {"n_objects": 0})
+        # how the scene was last made, for recover(): the sampler and its generator
+        self._last: tuple[SceneSampler, np.random.Generator | None] = (RandomDrop(0), None)
         self._watch: tuple[list[SceneObject], np.ndarray] | None = None
 
     @property
@@ -119,56 +112,24 @@ class Scene:
         """The physics the scene's objects live in (its ``model`` and ``data``)."""
         return self._world
 
-    # -- object library --------------------------------------------------------------------
-    def _library(self):
-        if self._add_object is None or self._random_specs is None:
-            try:
-                from pushgrasp.hal.sim import objects
-            except ImportError as exc:
-                raise ImportError("pushgrasp.hal.sim.objects (the object library) is missing; "
-                                  "pass add_object= and random_specs= to Scene") from exc
-            self._add_object = self._add_object or objects.add_object
-            self._random_specs = self._random_specs or objects.random_training_specs
-        return self._add_object, self._random_specs
-
     # -- building --------------------------------------------------------------------------
-    def reset(self, n_objects: int, rng: np.random.Generator | None = None,
-              shapes: Sequence[str] | None = None, resting: bool = False,
-              border_share: float = 0.0, border_band: float = 0.03,
-              layout: str = "drop") -> None:
-        """Drop ``n_objects`` random objects into the workspace and let them settle: training
-        blocks at uniform orientations, or ``shapes`` (``resting``: upright at a random yaw);
-        ``border_share`` of them with their centre within ``border_band`` m of the edge.
-        ``layout="packed"``: place them instead in clusters packed 2 mm apart
-        (``objects.random_packed_specs``), then settle."""
-        n = int(n_objects)
-        if n < 0:
-            raise ValueError(f"n_objects must be >= 0, got {n_objects}")
-        rng = self._world.rng if rng is None else rng
-        # recover() rebuilds a scene of the same kind: the same count, shapes and layout
-        last = ("reset", {"n_objects": n, "rng": rng, "shapes": shapes, "resting": resting,
-                          "border_share": border_share, "border_band": border_band,
-                          "layout": layout})
-        if layout == "packed":
-            if border_share or resting:
-                raise ValueError("a packed layout places its clusters itself: leave "
-                                 "border_share at 0 and resting off")
-            from pushgrasp.hal.sim.objects import random_packed_specs
+    def reset(self, sampler: SceneSampler | int, rng: np.random.Generator | None = None) -> None:
+        """Make a new scene with ``sampler`` (``samplers``: ``RandomDrop``, ``BorderDrop``,
+        ``PackedGrid``, ``TestCase``; a number ``n``: ``RandomDrop(n)``, ``n`` training blocks)
+        drawing from ``rng`` (default: the world's), and let it settle.
 
-            kw = {"shapes": tuple(shapes)} if shapes is not None else {}
-            self._build(random_packed_specs(n, rng, self._world.workspace, **kw), drop=False,
-                        rng=rng)
-            self._last = last
+        Dropped objects fall from their stacked start poses; a fault while they settle drops
+        them all again (up to ``DROP_ATTEMPTS`` times); those that bounce out of the workspace
+        are dropped again. Placed objects (packed grids, test cases) start at their poses; a test
+        case's overlaps and a settle that never ends raise ``TestCaseError`` (see ``place``)."""
+        if isinstance(sampler, int | np.integer):
+            sampler = RandomDrop(int(sampler))
+        rng = self._world.rng if rng is None else rng
+        specs = list(sampler.draw(rng, self._world.workspace))
+        if not sampler.dropped:
+            self._build(specs, drop=False, rng=rng, check=sampler.checked)
+            self._last = (sampler, rng)
             return
-        if layout != "drop":
-            raise ValueError(f"layout must be 'drop' or 'packed', got {layout!r}")
-        _, random_specs = self._library()
-        drop = {"shapes": tuple(shapes)} if shapes is not None else {}
-        if resting:
-            drop["resting"] = True
-        if border_share:
-            drop.update(border_share=float(border_share), border_band=float(border_band))
-        specs = list(random_specs(n, rng, self._world.workspace, **drop)) if n else []
         for attempt in range(1, DROP_ATTEMPTS + 1):
             self._build(specs, drop=True, rng=rng)
             if self.settle_fault is None:
@@ -178,24 +139,24 @@ class Scene:
             # of the workspace) during the first action; drop them all again
             then = "dropping them again" if attempt < DROP_ATTEMPTS else "keeping this drop"
             log.warning("scene: %s while %d dropped objects settled (attempt %d of %d); %s",
-                        self.settle_fault, n, attempt, DROP_ATTEMPTS, then)
-        self._last = last
+                        self.settle_fault, sampler.n_objects, attempt, DROP_ATTEMPTS, then)
+        self._last = (sampler, rng)
 
     def place(self, specs: Sequence[Any], settle: bool = True) -> None:
-        """Place exactly ``specs`` (e.g. from a test-case file) at their poses, then settle.
+        """Place exactly ``specs`` (e.g. from a test-case file) at their poses, then settle:
+        ``reset(TestCase(specs))``.
 
         Before any physics step, an object that overlaps another or the table by more than
         ``scene.max_overlap`` raises ``TestCaseError`` naming both (by each spec's ``source``,
         e.g. ``case.txt:7``); a settle that does not come to rest within
         ``scene.settle_max_time`` raises it too (naming the objects still moving)."""
-        specs = list(specs)
-        self._build(specs, drop=False, settle=settle, check=True)
-        self._last = ("place", specs)
+        case = TestCase(tuple(specs))
+        self._build(case.draw(), drop=False, settle=settle, check=True)
+        self._last = (case, None)
 
     def _build(self, specs: list, drop: bool, settle: bool = True,
                rng: np.random.Generator | None = None, check: bool = False) -> None:
         w = self._world
-        add_object, _ = self._library() if specs else (None, None)
         spec = w.base_spec.copy()
         poses = [_spec_matrix(s) for s in specs]
         if drop:
@@ -207,7 +168,7 @@ class Scene:
             body = spec.worldbody.add_body()
             body.name = name
             body.pos = T[:3, 3].tolist()
-            body.quat = _mat2quat(T[:3, :3]).tolist()
+            body.quat = matrix_to_quat(T[:3, :3]).tolist()
             joint = body.add_freejoint()
             joint.name = f"{name}_free"
             add_object(body, s)
@@ -557,15 +518,12 @@ class Scene:
         return w.motion_fault()
 
     def recover(self) -> str | None:
-        """Rebuild the scene the way it was last made (``reset``'s arguments: the same count,
-        shapes, orientations, border share and layout, a new draw; ``place``: the same specs)
-        after a fault; returns the fault that was recovered from."""
+        """Rebuild the scene the way it was last made (the same sampler and generator: the same
+        count, shapes, orientations, border share and layout, a new draw; a test case: the same
+        objects) after a fault; returns the fault that was recovered from."""
         fault = self.check_fault()
         self.last_fault = fault
-        kind, arg = self._last
-        if kind == "reset":
-            self.reset(**arg)
-        else:
-            self.place(arg)
+        sampler, rng = self._last
+        self.reset(sampler, rng)
         self.last_fault = fault
         return fault

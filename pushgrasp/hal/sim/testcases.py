@@ -4,7 +4,7 @@ One object per line::
 
     shape r g b x y z rx ry rz
 
-``shape`` is a library shape name (``pushgrasp.hal.sim.objects.SHAPES``) or one of VPG's block
+``shape`` is a library shape name (``pushgrasp.hal.sim.shapes.SHAPES``) or one of VPG's block
 mesh names (``0.obj`` .. ``8.obj``, with or without a directory, as in VPG's own files); colour
 r g b in [0, 1]; position x y z in metres in V-REP's world frame, which is the robot base frame
 of this project (the workspace box is VPG's); rx ry rz in radians, composed as V-REP composes
@@ -75,7 +75,9 @@ from pathlib import Path
 import numpy as np
 
 from pushgrasp.atomic import atomic_file
-from pushgrasp.hal.sim.objects import SHAPES, ObjectSpec, matrix_to_euler
+from pushgrasp.hal.sim.objects import ObjectSpec
+from pushgrasp.hal.sim.rotations import matrix_to_euler
+from pushgrasp.hal.sim.shapes import SHAPES
 from pushgrasp.workspace import Workspace
 
 log = logging.getLogger(__name__)
