@@ -92,12 +92,12 @@ class ScenarioConfig:
         if self.shapes not in SCENARIO_SHAPE_SETS:
             raise ValueError(f"scenario.shapes must be one of {'|'.join(SCENARIO_SHAPE_SETS)}, "
                              f"got {self.shapes!r}")
-        if not 0.0 <= self.border_share <= 1.0:
-            raise ValueError(f"scenario.border_share must be in [0, 1] (the share of objects "
-                             f"dropped at the workspace border), got {self.border_share}")
-        if not 0.0 < self.border_band <= 0.1:
-            raise ValueError(f"scenario.border_band must be in (0, 0.1] m (how far inside the "
-                             f"edge a border object's centre starts), got {self.border_band}")
+        from pushgrasp.hal.sim.samplers import BorderDrop
+
+        try:  # the border drop's own checks, named as the scenario's options
+            BorderDrop(1, border_share=self.border_share, border_band=self.border_band)
+        except ValueError as exc:
+            raise ValueError(f"scenario.{exc}") from None
         if self.layout not in ("drop", "packed"):
             raise ValueError(f"scenario.layout must be drop|packed, got {self.layout!r}")
         if self.layout == "packed" and (self.shapes != "blocks" or self.border_share
