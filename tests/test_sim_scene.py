@@ -227,7 +227,7 @@ def test_a_fault_while_the_drop_settles_drops_the_scene_again(monkeypatch):
     calls = {"faults_left": 1, "builds": 0}
 
     def check_fault(self):
-        if calls["faults_left"] and self._world.data.time > 0.05:
+        if calls["faults_left"] and self.world.data.time > 0.05:
             calls["faults_left"] -= 1
             return "deep penetration: object_1_0 and object_0_0 overlap by 42.0 mm"
         return real(self)

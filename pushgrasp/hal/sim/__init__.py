@@ -1,5 +1,11 @@
 """The MuJoCo cell: ``SimWorld(cfg, seed)`` with ``.arm``, ``.gripper``, ``.camera``, ``.scene``.
 
+Modules: ``model`` (the MjSpec of the cell), ``physics`` (its model and data stepped with the
+controllers in the loop), ``devices``, ``scene`` (the objects on the table), ``world`` (all of
+them together); the object library: ``shapes``, ``rotations``, ``objects`` (``ObjectSpec``),
+``mjcf`` (an object's geoms), ``samplers`` (random, border and packed scenes, a test case) and
+``testcases`` (VPG's files).
+
 Rendering is headless: without a display (no ``DISPLAY``/``WAYLAND_DISPLAY``) and with no
 ``MUJOCO_GL`` chosen, ``MUJOCO_GL=egl`` is set before MuJoCo is imported.
 """
