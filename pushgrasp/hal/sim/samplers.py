@@ -19,6 +19,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Self
 
 import numpy as np
 
@@ -58,9 +59,9 @@ class _Random:
     def checked(self) -> bool:
         return False
 
-    def resized(self, n_objects: int) -> _Random:
+    def resized(self, n_objects: int) -> Self:
         """The same sampler drawing ``n_objects`` objects."""
-        return dataclasses.replace(self, n_objects=n_objects)  # type: ignore[type-var]
+        return dataclasses.replace(self, n_objects=n_objects)  # type: ignore
 
     def placing(self, objects: Sequence[ObjectSpec]) -> TestCase:
         """A test case of exactly ``objects``."""
