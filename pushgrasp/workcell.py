@@ -255,7 +255,6 @@ class Workcell:
         self._manual_reset = manual_reset  # real robot: ask the operator (e.g. ``input``)
         self._refused = _refusal_types()
         self._last: Heightmaps | None = None
-        self._expected: int | None = None  # objects that should be in the workspace (sim)
         self._fault: str | None = None
         self.action_listeners: list[ActionListener] = []
 
@@ -331,9 +330,8 @@ class Workcell:
         t0 = time.perf_counter()
         executed, success, fault = True, False, None
         opening: float | None = None
-        watch = getattr(self.scene, "watch_lifts", None) if action.primitive == "grasp" else None
-        if callable(watch):
-            watch()
+        if self.scene is not None and action.primitive == "grasp":
+            self.scene.watch_lifts()
         try:
             if action.primitive == "grasp":
                 pcfg = self._grasp_cfg(action, heightmaps, z)
@@ -352,7 +350,7 @@ class Workcell:
             fault = f"{type(exc).__name__}: {exc}"
         removed = 0
         if self.scene is not None:
-            fault, removed = self._after_sim_action(action, success, fault)
+            fault, removed = self._after_sim_action(self.scene, action, success, fault)
         elif success:  # real robot: the primitive ends at home, outside the workspace: drop it
             self.gripper.open()
         self._fault = fault or self._fault
@@ -370,9 +368,8 @@ class Workcell:
 
     def objects_pushed_out(self) -> int | None:
         """Objects of the scene that left the workspace other than in the hand: pushed, knocked
-        or thrown out (simulation; None on the real robot or a scene that cannot tell)."""
-        objects_out = getattr(self.scene, "objects_out", None)
-        return len(objects_out()) if callable(objects_out) else None
+        or thrown out (simulation; None on the real robot)."""
+        return len(self.scene.objects_out()) if self.scene is not None else None
 
     def needs_reset(self) -> str | None:
         """Why the cell must be reset: ``"fault"``, ``"object out of workspace"``,
@@ -380,14 +377,9 @@ class Workcell:
         if self._fault is not None:
             return RESET_FAULT
         if self.scene is not None:
-            left = self.objects_left()
-            objects_out = getattr(self.scene, "objects_out", None)
-            if callable(objects_out):  # the scene names objects off the workspace or table
-                if objects_out():
-                    return RESET_OUT
-            elif self._expected is not None and left < self._expected:
+            if self.scene.objects_out():  # objects off the workspace or the table
                 return RESET_OUT
-            return RESET_EMPTY if left == 0 else None
+            return RESET_EMPTY if self.scene.count_in_workspace() == 0 else None
         if self._last is None:
             return None
         m = self.cfg.view_margin_pixels  # objects in the view margin lie outside the workspace
@@ -411,7 +403,6 @@ class Workcell:
             return
         n = int(n_objects or self.n_objects)
         self.scene.reset(n if self.sampler is None else self.sampler.resized(n), rng=self.rng)
-        self._expected = int(self.scene.count_in_workspace())
 
     # -- internals ---------------------------------------------------------------------------
 
@@ -473,7 +464,7 @@ class Workcell:
         rule = self.landing_rule()
         return rule(height) if rule is not None else None
 
-    def _after_sim_action(self, action: Action, success: bool, fault: str | None
+    def _after_sim_action(self, scene: Scene, action: Action, success: bool, fault: str | None
                           ) -> tuple[str | None, int]:
         """Detect and recover simulator faults, else take out what the grasp removed; returns
         ``(fault, objects removed)``.
@@ -482,24 +473,20 @@ class Workcell:
         still up or has left the workspace: an object that slipped from the fingers on the way
         home counts as removed wherever it landed (VPG and the paper count a lifted object as
         picked); one that fell back inside the workspace stays in the scene."""
-        lifted_since = getattr(self.scene, "lifted_since_watch", None)
-        lifted = lifted_since() if callable(lifted_since) else []
-        scene_fault = self.scene.check_fault()
+        lifted = scene.lifted_since_watch()
+        scene_fault = scene.check_fault()
         if scene_fault is not None or fault is not None:
-            self.scene.recover()
-            self._expected = None  # the recovered scene is not the one we counted
+            scene.recover()
             return (fault if fault is not None else f"simulator fault: {scene_fault}"), 0
         removed = 0
         if action.primitive == "grasp":
             if lifted:
-                inside = set(self.scene.in_workspace())
+                inside = set(scene.in_workspace())
                 for name in lifted:
                     if name not in inside:
-                        self.scene.remove(name)
+                        scene.remove(name)
                         removed += 1
-            removed += int(self.scene.remove_lifted())
-            if self._expected is not None:
-                self._expected -= removed
+            removed += int(scene.remove_lifted())
             if removed or success:
                 self.gripper.open()
         return None, removed

@@ -42,14 +42,32 @@ class FakeDevice:
 
 
 class FakeScene:
+    """A ``hal.interfaces.Scene`` that counts objects; ``out`` names those pushed out."""
+
     def __init__(self, n=3):
         self.n = n
         self.fault = None
         self.calls = []
         self.lift = 0
+        self.out: list[str] = []
 
     def count_in_workspace(self):
         return self.n
+
+    def in_workspace(self):
+        return [f"object_{i}" for i in range(self.n)]
+
+    def objects_out(self):
+        return list(self.out)
+
+    def watch_lifts(self):
+        self.calls.append("watch")
+
+    def lifted_since_watch(self):
+        return []
+
+    def remove(self, name):
+        raise AssertionError("nothing is lifted out of the workspace in these tests")
 
     def remove_lifted(self):
         removed, self.lift = self.lift, 0
@@ -151,10 +169,10 @@ def test_sim_grasp_removes_object_and_reports_empty_workspace():
     cell.reset()
     assert scene.calls == [("reset", 10)] and cell.objects_left() == 10
     scene.n = 1
-    cell._expected = 1
     assert cell.needs_reset() is None
     out = cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
-    assert out.grasp_success and cell.objects_left() == 0
+    assert out.grasp_success and out.removed == 1 and cell.objects_left() == 0
+    assert scene.calls[-1] == "watch"  # the grasp was watched for lifted objects
     assert cell.needs_reset() == RESET_EMPTY
 
 
@@ -163,18 +181,10 @@ def test_sim_object_pushed_out_needs_reset():
     cell, _ = make_cell(scene=scene)
     cell.reset(3)
     cell.execute(Action("push", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
-    assert cell.needs_reset() is None
-    scene.n = 2  # one object left the workspace without being grasped
-    assert cell.needs_reset() == RESET_OUT
-
-
-def test_sim_scene_naming_objects_out():
-    scene = FakeScene()
-    scene.objects_out = lambda: ["block_3"]
-    cell, _ = make_cell(scene=scene)
-    cell.reset(3)
-    assert cell.needs_reset() == RESET_OUT
-    scene.objects_out = lambda: []
+    assert cell.needs_reset() is None and cell.objects_pushed_out() == 0
+    scene.n, scene.out = 2, ["object_2"]  # one object left the workspace without being grasped
+    assert cell.needs_reset() == RESET_OUT and cell.objects_pushed_out() == 1
+    scene.out = []
     assert cell.needs_reset() is None
 
 
