@@ -42,7 +42,7 @@ class ObjectSpec:
     # where the object came from, e.g. "case.txt:7" (named in placement errors); not compared
     source: str | None = field(default=None, compare=False)
     # a random drop keeps this x, y (no search for a low start, no pull into the drop area):
-    # the objects ``random_training_specs(border_share=...)`` puts at the workspace border
+    # the objects a ``samplers.BorderDrop`` puts at the workspace border
     keep_xy: bool = field(default=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -261,7 +261,7 @@ class TestCase:
 def _packed_layout(n: int, rng: np.random.Generator, ws: Workspace, shapes: Sequence[str],
                    gap: float, margin: float, cluster_gap: float, max_side: float,
                    tries: int) -> list[ObjectSpec] | None:
-    """One draw of ``random_packed_specs``; None where a single object finds no room."""
+    """One draw of ``PackedGrid.draw``; None where a single object finds no room."""
     specs: list[ObjectSpec] = []
     clusters: list[np.ndarray] = []  # corners (4, 2) of each cluster's rectangle
     while len(specs) < n:
