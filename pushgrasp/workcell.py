@@ -8,7 +8,9 @@ The learner thinks in heightmap pixels and rotation indices; the workcell turns 
   refuses targets outside the workspace itself, and the agent masks the margin
   (``Agent.set_view``).
 * ``x, y`` = centre of the pixel (``Workspace.pixel_to_xy`` of the view); ``theta = rotation *
-  2 pi / 36``, the gripper's closing direction for a grasp and the push direction for a push.
+  2 pi / k``, the gripper's closing direction for a grasp and the push direction for a push,
+  with ``k`` the rotation count of the networks that chose the action (``model.num_rotations``,
+  which the :class:`Action` carries; the paper's 36 by default).
   Direction ``(cos theta, sin theta)`` in the base frame is ``(d col, d row)`` on the heightmap,
   since columns follow x and rows follow y.
 * grasp ``z`` = table + the surface height at the pixel; the primitive descends its grasp depth
@@ -55,7 +57,7 @@ from pushgrasp.workspace import Workspace
 if TYPE_CHECKING:  # imported for types only; the real modules load lazily (see _default_*)
     from pushgrasp.perception.heightmap import Heightmaps
 
-N_ROTATIONS = 36
+N_ROTATIONS = 36  # the paper's k (``model.num_rotations`` defaults to it)
 PRIMITIVES = ("push", "grasp")
 
 RESET_EMPTY = "empty workspace"
@@ -63,24 +65,27 @@ RESET_OUT = "object out of workspace"
 RESET_FAULT = "fault"
 
 
-def rotation_theta(rotation: int) -> float:
-    """The angle (rad) of rotation index ``rotation``: ``rotation * 2 pi / N_ROTATIONS``."""
-    return rotation * 2.0 * math.pi / N_ROTATIONS
+def rotation_theta(rotation: int, num_rotations: int = N_ROTATIONS) -> float:
+    """The angle (rad) of rotation index ``rotation`` of ``num_rotations``:
+    ``rotation * 2 pi / num_rotations``."""
+    return rotation * 2.0 * math.pi / num_rotations
 
 
 @dataclass
 class Action:
-    """What the agent chose: a primitive at a heightmap pixel and one of 36 rotations."""
+    """What the agent chose: a primitive at a heightmap pixel and one of ``num_rotations``
+    rotations (the networks' ``model.num_rotations``)."""
 
     primitive: str  # "push" | "grasp"
-    rotation: int  # 0..35, angle = rotation * 2*pi/36
+    rotation: int  # 0..num_rotations - 1, angle = rotation * 2*pi/num_rotations
     row: int
     col: int  # heightmap pixel
     q_value: float
+    num_rotations: int = N_ROTATIONS
 
     @property
     def theta(self) -> float:
-        return rotation_theta(self.rotation)
+        return rotation_theta(self.rotation, self.num_rotations)
 
 
 @dataclass
@@ -168,16 +173,18 @@ def view_geometry(cell: Any, default_size: int = 224) -> tuple[int, int]:
 @dataclass(frozen=True)
 class GraspLanding:
     """The landing check of ``primitives.grasp_landing`` (``clear``, ``enclosing`` or
-    ``centred``) for one gripper and workspace: ``rule(height)`` is ``(rotation, row, col) ->
-    bool`` on that heightmap. Plain data, so it pickles (the Ape-X learner takes its actors'
-    rule)."""
+    ``centred``) for one gripper and workspace: ``rule(height, num_rotations)`` is ``(rotation,
+    row, col) -> bool`` on that heightmap, rotation ``r`` of ``num_rotations`` (the networks'
+    count) at ``r * 2 pi / num_rotations``. Plain data, so it pickles (the Ape-X learner takes
+    its actors' rule)."""
 
     mode: str
     primitive: Any  # control.motion.PrimitiveConfig
     max_width: float  # m, the gripper's full opening
     workspace: Workspace
 
-    def __call__(self, height: np.ndarray) -> Callable[[int, int, int], bool]:
+    def __call__(self, height: np.ndarray, num_rotations: int = N_ROTATIONS
+                 ) -> Callable[[int, int, int], bool]:
         from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
         from pushgrasp.perception.grasp_opening import (
             along_thin_wall,
@@ -192,7 +199,7 @@ class GraspLanding:
         straddle, wall = cfg.grasp_straddle, cfg.grasp_wall_thickness
 
         def check(rotation: int, row: int, col: int) -> bool:
-            theta = rotation_theta(rotation)
+            theta = rotation_theta(rotation, num_rotations)
             tip = grasp_tip_height(cfg, float(h[row, col]))
             opening = clear_opening(h, row, col, theta, tip, ws, full, 0.0,
                                     cfg.finger_thickness, cfg.finger_width, straddle=straddle,
@@ -403,9 +410,13 @@ class Workcell:
         if action.primitive not in PRIMITIVES:
             raise ValueError(f"action.primitive must be 'push' or 'grasp', got "
                              f"{action.primitive!r}")
-        if not 0 <= int(action.rotation) < N_ROTATIONS:
-            raise ValueError(f"action.rotation must be in 0..{N_ROTATIONS - 1}, got "
-                             f"{action.rotation}")
+        k = int(action.num_rotations)
+        if k < 1:
+            raise ValueError(f"action.num_rotations must be >= 1 (the networks' "
+                             f"model.num_rotations), got {action.num_rotations}")
+        if not 0 <= int(action.rotation) < k:
+            raise ValueError(f"action.rotation must be in 0..{k - 1} (one of "
+                             f"model.num_rotations={k}), got {action.rotation}")
         rows, cols = np.asarray(heightmaps.height).shape
         if not (0 <= action.row < rows and 0 <= action.col < cols):
             raise ValueError(f"action pixel (row={action.row}, col={action.col}) lies outside "
@@ -449,13 +460,14 @@ class Workcell:
         return GraspLanding(mode, as_config(self.primitive_cfg), float(self.gripper.max_width),
                             self.view)
 
-    def landing_check(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
+    def landing_check(self, height: np.ndarray, num_rotations: int = N_ROTATIONS
+                      ) -> Callable[[int, int, int], bool] | None:
         """With ``primitives.grasp_landing: clear``: ``(rotation, row, col) -> bool``, whether
-        a grasp there on ``height`` can open so that both pads land clear; with
-        ``enclosing``: ... and something stands under the jaw's centre line. The agent skips grasps
-        it refuses. None with ``any``."""
+        a grasp there on ``height`` (rotation ``r`` of ``num_rotations``, the networks' count)
+        can open so that both pads land clear; with ``enclosing``: ... and something stands
+        under the jaw's centre line. The agent skips grasps it refuses. None with ``any``."""
         rule = self.landing_rule()
-        return rule(height) if rule is not None else None
+        return rule(height, num_rotations) if rule is not None else None
 
     def _after_sim_action(self, action: Action, success: bool, fault: str | None
                           ) -> tuple[str | None, int]:

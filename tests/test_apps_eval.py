@@ -333,3 +333,72 @@ def test_run_episode_reports_each_action_to_the_policy_before_it_learns():
                           max_actions=10)
     assert len(rows) == 3  # the third consecutive failure ends the run
     assert calls == [("note", 1, rows[0]["executed"], False, False), ("learn",)] * 2
+
+
+def _jaw_yaws(monkeypatch):
+    """Record, per executed action, its rotation index and the yaw (deg, mod 180) of the line
+    from the left to the right RG2 finger in the simulation each time the gripper closes: the
+    jaw's executed closing direction, read from MuJoCo's bodies (not from the workcell's maths)."""
+    import math
+
+    from pushgrasp.hal.sim.devices import SimGripper
+    from pushgrasp.hal.sim.model import FINGER_BODIES
+    from pushgrasp.workcell import Workcell
+
+    closes, executed = [], []
+    real_close, real_execute = SimGripper.close, Workcell.execute
+
+    def close(self, force=None):
+        w = self._world
+        w.sync()
+        left, right = (w.data.xpos[w.model.body(name).id] for name in FINGER_BODIES)
+        closes.append(math.degrees(math.atan2(right[1] - left[1], right[0] - left[0])) % 180)
+        return real_close(self, force)
+
+    def execute(self, action, heightmaps):
+        del closes[:]
+        out = real_execute(self, action, heightmaps)
+        if action.primitive == "grasp" and out.executed and closes:
+            executed.append((action.rotation, action.num_rotations, list(closes)))
+        return out
+
+    monkeypatch.setattr(SimGripper, "close", close)
+    monkeypatch.setattr(Workcell, "execute", execute)
+    return executed
+
+
+def test_a_16_rotation_model_grasps_at_r_times_22_5_degrees_in_training_and_evaluation(
+        tmp_path, monkeypatch):
+    """model.num_rotations=16 (VPG's count): the jaw of rotation r closes along r x 22.5 degrees
+    (mod 180, a parallel jaw), in training and in the evaluation of the trained checkpoint."""
+    from hydra import compose, initialize_config_module
+
+    from pushgrasp.apps.config import CONFIG_MODULE, register
+    from pushgrasp.apps.eval import run_eval
+    from pushgrasp.apps.train import run_train
+
+    register()
+    grasps = _jaw_yaws(monkeypatch)
+    model = ["model=light", "model.light_channels=[8,16,16]", "model.head_channels=8",
+             "model.trunk_stride=8", "model.device=cpu", "model.num_rotations=16"]
+    train_dir, eval_dir = str(tmp_path / "train"), str(tmp_path / "eval")
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        # every action a grasp at a random rotation, pixel and (so most grasps close) place
+        run_train(compose("train", overrides=[
+            *model, "ablation=grasp_only", "agent.exploration=uniform", "agent.epsilon_start=1",
+            "agent.epsilon_end=1", "iterations=6", f"run_dir={train_dir}", "progress=false",
+            "replay.capacity=16"]))
+        trained = list(grasps)
+        del grasps[:]
+        run_eval(compose("eval", overrides=[
+            f"checkpoint={train_dir}", "scenarios=[challenging/00]", "runs=1", "max_actions=3",
+            "qmap_pngs=0", "learn_online=false", f"output_dir={eval_dir}", "progress=false"]),
+            eval_dir)
+    for name, seen in (("training", trained), ("evaluation", grasps)):
+        assert seen, f"no executed grasp closed the gripper in {name}"
+        for rotation, k, yaws in seen:
+            assert k == 16
+            want = rotation * 22.5 % 180
+            for yaw in yaws:  # the jaw line: theta or theta + 180 degrees
+                assert min(abs(yaw - want), 180 - abs(yaw - want)) < 1.0, (name, rotation, yaw)
+    assert any(r % 8 for r, _, _ in trained)  # a rotation whose 10-degree reading differs

@@ -2,7 +2,6 @@
 
 import json
 import math
-from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -18,6 +17,7 @@ from pushgrasp.apps.report import (
     write_report,
 )
 from pushgrasp.learning.metrics import Step, scenario_metrics, summarize_run
+from pushgrasp.workcell import Action
 
 
 def _metrics():
@@ -92,7 +92,7 @@ def test_qmap_png_marks_the_chosen_action(tmp_path):
     grasp_q = np.zeros((36, 224, 224), np.float32)
     grasp_q[9, 100, 60] = 1.0
     push_q = np.random.default_rng(0).random((224, 224)).astype(np.float32)
-    action = SimpleNamespace(primitive="grasp", rotation=9, row=100, col=60, q_value=1.0)
+    action = Action("grasp", 9, 100, 60, 1.0)
     img = qmap_image(color, push_q, grasp_q, action)
     assert img.shape == QMAP_SIZE + (3,)
     # the white circle: radius 14 around the action's upscaled pixel in the right (grasp) panel
@@ -111,6 +111,20 @@ def test_qmap_png_marks_the_chosen_action(tmp_path):
     with pytest.raises(ValueError, match="does not match"):
         qmap_image(color, push_q[:10], grasp_q, action)
     assert qmap_image(color, None, grasp_q, action).shape == QMAP_SIZE + (3,)  # grasp only
+
+
+def test_qmap_mark_points_along_the_rotation_of_the_networks_count():
+    """The mark's line runs along rotation r of the action's own count (model.num_rotations):
+    r = 4 of 16 is 90 degrees (down the panel: rows follow y), r = 4 of 36 is 40 degrees."""
+    color = np.full((224, 224, 3), 128, np.uint8)
+    q = np.zeros((224, 224), np.float32)
+    cy, cx = 32 + 201, 448 + 72 + 121  # the action's upscaled pixel in the grasp panel
+    for k, degrees in ((16, 90.0), (36, 40.0)):
+        img = qmap_image(color, q, q, Action("grasp", 4, 100, 60, 0.0, num_rotations=k))
+        on_line = [img[int(round(cy + d * math.sin(math.radians(a)))),
+                       int(round(cx + d * math.cos(math.radians(a))))].min()
+                   for d in (20, 24) for a in (degrees, degrees + 50)]
+        assert min(on_line[0], on_line[2]) > 200 and max(on_line[1], on_line[3]) < 200, k
 
 
 def test_mp4(tmp_path):

@@ -321,7 +321,7 @@ def test_labels_future_term_takes_its_max_over_the_grasps_the_landing_check_acce
         m = a.q_maps(hm.color, hm.height, network=net)["grasp"]
         col0 = int(m.max(dim=1).values.max(dim=0).values.argmax())
         far = (torch.arange(SIZE) - col0).abs() > 4
-        a.landing_check = lambda height, far=far: (lambda r, i, j: bool(far[j]))
+        a.landing_check = lambda height, num_rotations, far=far: (lambda r, i, j: bool(far[j]))
         best_allowed = float(m[:, :, far].max())
         assert best_allowed < float(m.max())
         value, best, _ = a.bootstrap(hm.color, hm.height, False)

@@ -161,3 +161,25 @@ def test_export_of_a_fine_tuning_names_the_weights_it_started_from(trained, tmp_
     assert prov["scenario_during_training"] == {"name": "train", "border_share": 0.3}
     plain = json.loads((tmp_path / "start.json").read_text())["provenance"]
     assert "init_weights" not in plain  # a run from random weights names none
+
+
+def test_a_policy_refuses_a_rotation_count_it_was_not_trained_with(trained, tmp_path):
+    """No weight depends on model.num_rotations, so loading alone would not notice: a policy file,
+    a training checkpoint and the shipped policy each refuse another count in one line naming
+    both, and load with their own."""
+    from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint
+    from pushgrasp.learning.policy_file import shipped_policy_path
+
+    run, agent = trained
+    out = tmp_path / "policy.pt"
+    export_policy(str(run / "checkpoint.pt"), str(out))
+    shipped = shipped_policy_path()
+    for path in (str(out), str(run / "checkpoint.pt"), shipped):
+        saved = (load_policy(path) if is_policy_file(path) else load_checkpoint(path)
+                 )["config"]["model"]
+        assert saved["num_rotations"] == 36
+        with pytest.raises(CheckpointError) as err:
+            Agent.from_checkpoint(path, model=ModelConfig(**{**saved, "num_rotations": 16}))
+        msg = str(err.value)
+        assert "\n" not in msg and "num_rotations=36" in msg and "not 16" in msg
+        assert Agent.from_checkpoint(path, model=ModelConfig(**saved)).model_cfg.num_rotations == 36

@@ -426,7 +426,7 @@ def test_bootstrap_on_reset_bootstraps_and_the_next_selection_sees_the_new_scene
 class EvenColumnsWorkcell(SyntheticWorkcell):
     """A workcell whose landing check accepts grasps on even columns only."""
 
-    def landing_check(self, height):
+    def landing_check(self, height, num_rotations=36):
         self.checked = getattr(self, "checked", 0) + 1
         return lambda rotation, row, col: col % 2 == 0
 
@@ -459,8 +459,8 @@ def test_the_next_selection_takes_the_bootstrap_argmax_and_chooses_the_same(tmp_
     class CountingWorkcell(EvenColumnsWorkcell):
         candidates = 0
 
-        def landing_check(self, height):
-            accepts = super().landing_check(height)
+        def landing_check(self, height, num_rotations=36):
+            accepts = super().landing_check(height, num_rotations)
 
             def check(rotation, row, col):
                 self.candidates += 1

@@ -7,11 +7,12 @@
   and the paper's own figure for comparison, followed by the metric definitions (section 3.4.7,
   eqs 46-47).
 * ``report.json``: the same numbers, the per-run counts they come from, and the run's metadata.
-* Q-map PNGs (Figs 11-12): push and grasp Q values, maximum over the 36 rotations, as a jet
+* Q-map PNGs (Figs 11-12): push and grasp Q values, maximum over the k rotations, as a jet
   heatmap blended over the colour heightmap, upscaled 2x, the chosen action circled in white
   with a line along its direction; beside each panel a colour bar labelled with the Q values of
   its top, middle and bottom; grey panel title with the primitive, the chosen rotation in
-  degrees (gripper closing or push direction, index r at r x 10 degrees) and its Q value.
+  degrees (gripper closing or push direction, index r of the networks' k =
+  ``model.num_rotations`` at r x 360 / k degrees: 10 with the paper's 36) and its Q value.
   Each PNG is ``QMAP_SIZE`` = (height, width) = (480, 896) pixels.
 * Optional MP4 of one run: one frame per action, the camera image beside the Q-map panel.
 
@@ -299,7 +300,7 @@ def qmap_image(color: np.ndarray, push_q: np.ndarray | None, grasp_q: np.ndarray
                action: Any | None) -> np.ndarray:
     """Push and grasp Q maps side by side (``QMAP_SIZE``), ``action`` marked on its map.
 
-    ``push_q``, ``grasp_q``: (H, W) or (36, H, W) Q values, or None for a primitive without a
+    ``push_q``, ``grasp_q``: (H, W) or (k, H, W) Q values, or None for a primitive without a
     network; with rotations, the maximum over rotations is shown. ``action``: a
     ``workcell.Action`` (or None).
     """
@@ -322,8 +323,8 @@ def qmap_image(color: np.ndarray, push_q: np.ndarray | None, grasp_q: np.ndarray
         mark = None
         title = f"{name} Q: max {float(np.max(q)):.3f}"
         if action is not None and action.primitive == name:
-            mark = (action.row, action.col, action.rotation * 2 * math.pi / 36)
-            title += (f" | chosen {action.rotation * 10} deg (r={action.rotation}) "
+            mark = (action.row, action.col, action.theta)
+            title += (f" | chosen {math.degrees(action.theta):.4g} deg (r={action.rotation}) "
                       f"Q={action.q_value:.3f}")
         panels.append(_panel(color, q, mark, title))
     return np.concatenate(panels, axis=1)

@@ -292,7 +292,8 @@ class Agent:
     def _argmax_action(cls, primitive: str, m: torch.Tensor) -> Action:
         """The action at the largest value of the (36, H, W) map ``m``."""
         flat = int(torch.argmax(m))
-        return Action(primitive, *cls._unravel(flat, m), float(m.reshape(-1)[flat]))
+        return Action(primitive, *cls._unravel(flat, m), float(m.reshape(-1)[flat]),
+                      num_rotations=int(m.shape[0]))
 
     @staticmethod
     def _unravel(flat: int, m: torch.Tensor) -> tuple[int, int, int]:
@@ -310,7 +311,7 @@ class Agent:
                 break
             r, row, col = cls._unravel(flat, m)
             if landing(r, row, col):
-                return Action("grasp", r, row, col, qq)
+                return Action("grasp", r, row, col, qq, num_rotations=int(m.shape[0]))
         return None
 
     def edge_first(self, best: Action, grasp_q: torch.Tensor, height: np.ndarray,
@@ -410,7 +411,9 @@ class Agent:
 
     def _landing_on(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
         """The workcell's landing check on ``height`` (None: none is set)."""
-        return self.landing_check(height) if self.landing_check is not None else None
+        if self.landing_check is None:
+            return None
+        return self.landing_check(height, num_rotations=self.model_cfg.num_rotations)
 
     def select(self, color: np.ndarray, height: np.ndarray, iteration: int,
                rng: np.random.Generator, explore: bool = True,
@@ -448,7 +451,8 @@ class Agent:
             r = int(rng.integers(self.model_cfg.num_rotations))
             m = self.view_margin  # inside the workspace (the draw of [0, size) when m = 0)
             row, col = (int(v) for v in rng.integers(m, self.size - m, size=2))
-            action = Action(p, r, row, col, float(maps[p][r, row, col]))
+            action = Action(p, r, row, col, float(maps[p][r, row, col]),
+                            num_rotations=self.model_cfg.num_rotations)
         return Selection(action, explored, eps, {p: m.cpu().numpy() for p, m in maps.items()})
 
     # -- learning ---------------------------------------------------------------------------
@@ -520,7 +524,8 @@ class Agent:
             return None
         p, r, row, col = (int(v) for v in code)
         name = PRIMITIVES[p]
-        return Action(name, r, row, col, float(maps[name][r, row, col]))
+        return Action(name, r, row, col, float(maps[name][r, row, col]),
+                      num_rotations=int(maps[name].shape[0]))
 
     def no_future(self, done: bool, change_detected: bool, grasp_success: bool) -> bool:
         """Whether a new transition's label has no future term: the scene was reset after it
@@ -626,6 +631,11 @@ class Agent:
             size = int(payload["heightmap_size"] if policy else payload["replay"]["shape"][0])
         except (KeyError, TypeError) as exc:
             raise CheckpointError(f"checkpoint {path!r} lacks a usable config ({exc})") from None
+        trained = int(saved["model"].get("num_rotations", model.num_rotations))
+        if trained != model.num_rotations:  # no weight depends on it: loading would not fail
+            raise CheckpointError(f"checkpoint {path!r} was trained with model.num_rotations="
+                                  f"{trained}, not {model.num_rotations}: evaluate it with "
+                                  f"model.num_rotations={trained} (or model_from_checkpoint=true)")
         agent = cls(model, agent_cfg, ablation, normalization, heightmap_size=size)
         try:
             if policy:  # weights only: the online nets, and the target as their copy
