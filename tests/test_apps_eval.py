@@ -200,7 +200,7 @@ def test_online_policy_learns_a_failed_grasp_down_and_restores_the_trained_weigh
     a = d.action
     q_before = float(agent.q_maps(hm.color, hm.height)["grasp"][a.rotation, a.row, a.col])
     maps = {p: m for p, m in agent.q_maps(hm.color, hm.height).items()}
-    best = agent.greedy(maps, agent.action_masks(hm.height))
+    best = agent.argmax(maps, hm.height)
     with torch.no_grad():  # the oracle: the frozen trained net at the online argmax of s' = s
         x = agent.inputs(hm.color, hm.height)
         v = float(trained.net(best.primitive).q_at(x, torch.tensor([best.rotation]),
@@ -274,18 +274,19 @@ def test_online_policy_tells_the_selection_rules_how_an_action_went_and_forgets_
 
     hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
     policy = _online_policy(edge_first_pixels=3, no_change_skip_pixels=2)
+    no_repeat, edge = policy.agent.rules
     a = policy(hm).action
-    policy.agent._edge_chosen = a  # as if the rule had chosen it over the greedy grasp
+    edge.chosen = a  # as if the rule had chosen it over the greedy grasp
     policy.note_outcome(a, True, False, False)
-    assert policy.agent.edge_skip == [(a.row, a.col)]
-    assert policy.agent.no_change_skip == [(a.primitive, a.rotation, a.row, a.col)]
+    assert edge.skip == [(a.row, a.col)]
+    assert no_repeat.failed == [(a.primitive, a.rotation, a.row, a.col)]
     b = policy(hm).action
     assert (b.primitive, b.rotation, b.row, b.col) != (a.primitive, a.rotation, a.row, a.col)
     policy.reset()
-    assert policy.agent.edge_skip == [] and policy.agent.no_change_skip == []
-    policy.agent.edge_skip = [(1, 1)]
+    assert edge.skip == [] and no_repeat.failed == []
+    edge.skip = [(1, 1)]
     policy.note_outcome(a, True, True, True)
-    assert policy.agent.edge_skip == []
+    assert edge.skip == []
 
 
 def test_frozen_policy_tells_the_selection_rules_and_forgets_at_each_run():
@@ -297,13 +298,14 @@ def test_frozen_policy_tells_the_selection_rules_and_forgets_at_each_run():
 
     hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
     policy = GreedyPolicy(_online_policy(no_change_skip_pixels=2).agent)
+    (no_repeat,) = policy.agent.rules
     a = policy(hm).action
     policy.note_outcome(a, True, False, False)
-    assert policy.agent.no_change_skip == [(a.primitive, a.rotation, a.row, a.col)]
+    assert no_repeat.failed == [(a.primitive, a.rotation, a.row, a.col)]
     b = policy(hm).action
     assert (b.primitive, b.rotation, b.row, b.col) != (a.primitive, a.rotation, a.row, a.col)
     policy.reset()
-    assert policy.agent.no_change_skip == []
+    assert no_repeat.failed == []
     c = policy(hm).action
     assert (c.primitive, c.rotation, c.row, c.col) == (a.primitive, a.rotation, a.row, a.col)
 
@@ -402,3 +404,31 @@ def test_a_16_rotation_model_grasps_at_r_times_22_5_degrees_in_training_and_eval
             for yaw in yaws:  # the jaw line: theta or theta + 180 degrees
                 assert min(abs(yaw - want), 180 - abs(yaw - want)) < 1.0, (name, rotation, yaw)
     assert any(r % 8 for r, _, _ in trained)  # a rotation whose 10-degree reading differs
+
+
+def test_run_episode_gives_the_agent_the_factorys_rules_over_this_workcell():
+    """Each run builds the agent's selection rules by learning.selection.selection_rules from
+    the agent's config (as the evaluation set it) and the workcell's landing check."""
+    from pushgrasp.learning.config import AgentConfig, ModelConfig
+    from pushgrasp.learning.selection.landing import LandingCheck
+    from pushgrasp.learning.selection.no_repeat import NoRepeat
+
+    class LandingCell(ScriptedCell):
+        def landing_check(self, height, num_rotations=36):
+            return None
+
+    class Policy:
+        def __init__(self):
+            self.rules = []
+            self.agent = SimpleNamespace(
+                cfg=AgentConfig(no_change_skip_pixels=2), model_cfg=ModelConfig(num_rotations=16),
+                set_view=lambda size, margin: None, set_rules=self.rules.append)
+
+        def __call__(self, hm):
+            return grasp_policy(hm)
+
+    policy, cell = Policy(), LandingCell(1, [True])
+    run_episode(cell, policy, no_change, 0, 10, 5)
+    (rules,) = policy.rules
+    assert [type(r) for r in rules] == [LandingCheck, NoRepeat]
+    assert rules[0].source == cell.landing_check and rules[0].num_rotations == 16

@@ -77,7 +77,8 @@ def test_two_actors_train_survive_a_kill_checkpoint_and_resume(tmp_path, ray_loc
                           change=perception.change)
     try:
         # the learner relabels with the grasps its actors may select (primitives=landing)
-        rule = trainer.agent.landing_check
+        (landing,) = trainer.agent.rules  # learning.selection.landing.LandingCheck
+        rule = landing.source
         assert rule is not None and rule.mode == "enclosing"
         assert rule.primitive.grasp_opening == "fit"
         trainer.step()

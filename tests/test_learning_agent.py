@@ -3,12 +3,18 @@ target-network freezing, gradient only at the executed pixel, a real learning si
 
 from __future__ import annotations
 
+import dataclasses
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
 
 from pushgrasp.learning.agent import Agent, huber, reward
 from pushgrasp.learning.config import AblationConfig, AgentConfig, ModelConfig
+from pushgrasp.learning.selection import Candidates, selection_rules
+from pushgrasp.learning.selection.argmax import greedy
+from pushgrasp.learning.selection.edge_first import EDGE_FIRST_SKIP_PIXELS, EdgeFirst
 from pushgrasp.learning.synthetic import SyntheticWorkcell
 from pushgrasp.workcell import Action
 
@@ -65,11 +71,11 @@ def test_selection_is_the_argmax_over_both_maps_eq_40():
     a = make_agent()
     push, grasp = torch.zeros(36, SIZE, SIZE), torch.zeros(36, SIZE, SIZE)
     push[3, 10, 20], grasp[30, 5, 6] = 0.7, 0.9
-    act = a.greedy({"push": push, "grasp": grasp})
+    act = a.argmax({"push": push, "grasp": grasp}, np.zeros((SIZE, SIZE), np.float32))
     assert (act.primitive, act.rotation, act.row, act.col) == ("grasp", 30, 5, 6)
-    assert act.q_value == pytest.approx(0.9)
+    assert act.q_value == pytest.approx(0.9) and act.num_rotations == 36
     push[7, 1, 2] = 1.5
-    assert a.greedy({"push": push, "grasp": grasp}).primitive == "push"
+    assert greedy({"push": push, "grasp": grasp}).primitive == "push"
     # grasp-only: the push map is neither computed nor consulted
     go = make_agent(ablation=AblationConfig(grasp_only=True))
     constant(go.online, push=5.0, grasp=0.25)
@@ -250,7 +256,7 @@ def test_updates_drive_q_at_rewarded_pixels_towards_the_labels():
         mean_err = max(float((m32[p] - m16[p]).abs().mean()) for p in m32)
         spread = max(float(m.max() - m.min()) for m in m32.values())
         assert 0 < mean_err < 0.01 * spread and err < 0.15 * spread  # bf16: 8-bit mantissa
-        c32, c16 = a.greedy(m32), bf.greedy(m16)
+        c32, c16 = greedy(m32), greedy(m16)
         assert c16.primitive == c32.primitive
         assert float(m32[c16.primitive][c16.rotation, c16.row, c16.col]) >= c32.q_value - 2 * err
 
@@ -266,16 +272,17 @@ def test_object_mask_keeps_actions_near_objects_and_off_bare_table():
     grasp[9, 33, 49] = 1.0  # 4 pixels right of the block: allowed for grasps (<= 5)
     push[2, 33, 60] = 2.0  # 15 pixels right: allowed for pushes (<= 25), not for grasps
     plain = make_agent()
-    assert plain.greedy({"push": push, "grasp": grasp}, plain.action_masks(height)).row == 5
+    assert plain.argmax({"push": push, "grasp": grasp}, height).row == 5
     a = make_agent(AgentConfig(action_mask="objects"))
-    masks = a.action_masks(height)
+    masks = a.candidates({"push": push, "grasp": grasp}, height).masks
     assert bool(masks["grasp"][33, 50]) and not bool(masks["grasp"][33, 51])
     assert bool(masks["push"][60, 43]) and not bool(masks["push"][61, 43])
-    act = a.greedy({"push": push, "grasp": grasp}, masks)
+    act = a.argmax({"push": push, "grasp": grasp}, height)
     assert (act.primitive, act.row, act.col, act.q_value) == ("push", 33, 60, 2.0)
-    act = a.greedy({"grasp": grasp}, masks)
+    act = a.argmax({"grasp": grasp}, height)
     assert (act.rotation, act.row, act.col) == (9, 33, 49)
-    assert a.action_masks(np.zeros_like(height)) is None  # an empty table: nothing to avoid
+    # an empty table: nothing to avoid
+    assert a.candidates({"grasp": grasp}, np.zeros_like(height)).masks is None
     # the future term of eq. 34 takes its max over the same allowed pixels
     with torch.no_grad():
         for net in (a.target.push, a.target.grasp):
@@ -289,25 +296,24 @@ def test_object_mask_keeps_actions_near_objects_and_off_bare_table():
 def test_landing_check_moves_the_greedy_grasp_to_the_best_accepted_candidate():
     """primitives.grasp_landing=clear: the grasp is the highest-Q candidate the workcell's
     landing check accepts; the best grasp if it accepts none; a better push still wins."""
-    a = make_agent()
     g = torch.zeros(36, SIZE, SIZE)
     g[3, 10, 10], g[5, 20, 30], g[7, 40, 40] = 0.9, 0.8, 0.7
     maps = {"push": torch.full((36, SIZE, SIZE), 0.1), "grasp": g}
-    assert (a.greedy(maps).rotation, a.greedy(maps).row) == (3, 10)
+    assert (greedy(maps).rotation, greedy(maps).row) == (3, 10)
     asked = []
 
     def landing(r, row, col):
         asked.append((r, row, col))
         return (r, row, col) == (7, 40, 40)
 
-    best = a.greedy(maps, landing=landing)
+    best = greedy(maps, accept=landing)
     assert (best.primitive, best.rotation, best.row, best.col) == ("grasp", 7, 40, 40)
     assert best.q_value == pytest.approx(0.7)
     assert asked[:3] == [(3, 10, 10), (5, 20, 30), (7, 40, 40)]
-    none = a.greedy(maps, landing=lambda *c: False)
+    none = greedy(maps, accept=lambda *c: False)
     assert (none.rotation, none.row, none.col) == (3, 10, 10)  # nothing clear: the best grasp
     maps["push"][0, 1, 1] = 0.75
-    assert a.greedy(maps, landing=landing).primitive == "push"  # 0.75 beats the clear 0.7
+    assert greedy(maps, accept=landing).primitive == "push"  # 0.75 beats the clear 0.7
 
 
 def test_labels_future_term_takes_its_max_over_the_grasps_the_landing_check_accepts():
@@ -321,7 +327,9 @@ def test_labels_future_term_takes_its_max_over_the_grasps_the_landing_check_acce
         m = a.q_maps(hm.color, hm.height, network=net)["grasp"]
         col0 = int(m.max(dim=1).values.max(dim=0).values.argmax())
         far = (torch.arange(SIZE) - col0).abs() > 4
-        a.landing_check = lambda height, num_rotations, far=far: (lambda r, i, j: bool(far[j]))
+        cell = SimpleNamespace(landing_check=lambda height, k, far=far: (
+            lambda r, i, j: bool(far[j])))
+        a.set_rules(selection_rules(a.cfg, 36, cell))
         best_allowed = float(m[:, :, far].max())
         assert best_allowed < float(m.max())
         value, best, _ = a.bootstrap(hm.color, hm.height, False)
@@ -361,11 +369,12 @@ def test_edge_first_takes_a_grasp_on_a_border_object_within_the_bonus_and_keeps_
     maps = {"push": torch.full((36, SIZE, SIZE), 0.1), "grasp": g}
     on_objects = {p: torch.from_numpy(height > 0.01) for p in ("push", "grasp")}
     plain = make_agent()
-    assert (plain.greedy(maps, on_objects).row, plain.greedy(maps, on_objects).col) == (30, 30)
+    assert (greedy(maps, on_objects).row, greedy(maps, on_objects).col) == (30, 30)
 
     def chosen(pixels, bonus=float("inf"), masks=on_objects, landing=None):
-        a = make_agent(AgentConfig(edge_first_pixels=pixels, edge_first_bonus=bonus))
-        act = a.edge_first(a.greedy(maps, masks, landing), g, height, masks, landing)
+        rule = EdgeFirst(pixels, bonus, AgentConfig().mask_height)
+        act = rule.override(greedy(maps, masks, landing),
+                            Candidates(maps, height, 0, masks, landing))
         return act.primitive, act.rotation, act.row, act.col, round(act.q_value, 6)
 
     assert chosen(3) == ("grasp", 5, 2, 40, 0.8)  # its own, unraised Q
@@ -411,14 +420,14 @@ def test_a_view_margin_keeps_every_action_inside_the_workspace_with_the_same_wei
     g[3, 40, 40], g[5, m + 2, 40] = 1.0, 0.8
     maps = {"push": torch.full((36, big, big), 0.1), "grasp": g}
     for mask in ("none", "objects"):
-        a.cfg.action_mask = mask
-        masks = a.action_masks(height)
-        best = a.greedy(maps, masks)
+        a.set_rules(selection_rules(dataclasses.replace(a.cfg, action_mask=mask), 36))
+        c = a.candidates(maps, height)
+        best = a.argmax(maps, height)
         assert (best.row, best.col, best.q_value) == (40, 40, 1.0)
-        edge = a.edge_first(best, g, height, masks, None)
+        edge = EdgeFirst(3, float("inf"), a.cfg.mask_height).override(best, c)
         assert (edge.row, edge.col) == (m + 2, 40)  # 2 px inside the workspace's border
-    a.cfg.edge_first_pixels = 1  # the object's pixels (rows m + 1 to m + 3) lie outside a band
-    assert (a.edge_first(best, g, height, masks, None).row, best.row) == (40, 40)
+    # the object's pixels (rows m + 1 to m + 3) lie outside a 1-pixel band
+    assert EdgeFirst(1, float("inf"), a.cfg.mask_height).override(best, c) is best
     constant(a.target, 0.1, 9.0)  # uniform target maps: the future term from inside is 9 too,
     assert a.next_values(color, height)[0] == pytest.approx(9.0)  # and nothing is refused
     u = make_agent(AgentConfig(epsilon_start=1.0, epsilon_end=1.0, exploration="uniform"))
@@ -444,8 +453,6 @@ def test_edge_first_stays_away_from_its_last_failed_grasp_until_a_grasp_succeeds
     """note_outcome: a failed grasp that edge_first chose over the greedy one makes the rule
     skip grasps within EDGE_FIRST_SKIP_PIXELS of it (the greedy grasp is taken instead, or an
     edge grasp elsewhere); a successful grasp ends that; greedy failures change nothing."""
-    from pushgrasp.learning.agent import EDGE_FIRST_SKIP_PIXELS
-
     height = np.zeros((SIZE, SIZE), np.float32)
     for r, c in ((30, 30), (2, 40), (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)):
         height[r - 1:r + 2, c - 1:c + 2] = 0.03
@@ -455,6 +462,8 @@ def test_edge_first_stays_away_from_its_last_failed_grasp_until_a_grasp_succeeds
     color = np.zeros((SIZE, SIZE, 3), np.uint8)
     rng = np.random.default_rng(0)
     a = make_agent(AgentConfig(action_mask="objects", edge_first_pixels=3))
+    edge = a.rules[-1]
+    assert isinstance(edge, EdgeFirst)
 
     def pick():
         return a.select(color, height, 0, rng, explore=False, maps=maps).action
@@ -462,16 +471,16 @@ def test_edge_first_stays_away_from_its_last_failed_grasp_until_a_grasp_succeeds
     first = pick()
     assert (first.row, first.col) == (2, 40)
     a.note_outcome(first, grasp_success=False)
-    assert a.edge_skip == [(2, 40)]
+    assert edge.skip == [(2, 40)]
     again = pick()  # the other edge object lies outside the skipped square
     assert (again.row, again.col) == (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)
     a.note_outcome(again, grasp_success=False)
     assert (pick().row, pick().col) == (30, 30)  # both edge spots failed: the greedy grasp
     greedy = pick()
     a.note_outcome(greedy, grasp_success=False)  # a greedy failure leaves the memory alone
-    assert a.edge_skip == [(2, 40), (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)]
+    assert edge.skip == [(2, 40), (2, 40 + EDGE_FIRST_SKIP_PIXELS + 2)]
     a.note_outcome(greedy, grasp_success=True)
-    assert a.edge_skip == [] and (pick().row, pick().col) == (2, 40)
+    assert edge.skip == [] and (pick().row, pick().col) == (2, 40)
 
 
 def test_no_change_skip_does_not_repeat_a_failed_action_until_the_scene_changes():
@@ -491,6 +500,7 @@ def test_no_change_skip_does_not_repeat_a_failed_action_until_the_scene_changes(
     color, height = np.zeros((SIZE, SIZE, 3), np.uint8), np.zeros((SIZE, SIZE), np.float32)
     rng = np.random.default_rng(0)
     a = make_agent(AgentConfig(no_change_skip_pixels=s))
+    (rule,) = a.rules
 
     def pick():
         x = a.select(color, height, 0, rng, explore=False, maps=maps).action
@@ -498,30 +508,32 @@ def test_no_change_skip_does_not_repeat_a_failed_action_until_the_scene_changes(
 
     assert pick() == ("grasp", 4, 30, 30)
     a.note_outcome(Action("grasp", 4, 30, 30, 1.0), False, changed=False)
-    assert a.no_change_skip == [("grasp", 4, 30, 30)]
+    assert rule.failed == [("grasp", 4, 30, 30)]
     assert pick() == ("grasp", 6, 30, 30)
     a.note_outcome(Action("grasp", 6, 30, 30, 0.7), False, changed=False)
     assert pick() == ("grasp", 4, 30, 30 + s + 1)
     a.note_outcome(Action("grasp", 4, 30, 33, 0.6), False, changed=False)
     assert pick() == ("push", 4, 30, 30)
     a.note_outcome(Action("push", 4, 30, 30, 0.5), False, changed=None)  # not known: kept
-    assert len(a.no_change_skip) == 3
+    assert len(rule.failed) == 3
     # the bootstrap's argmax (greedy=) is searched again when it is a skipped action
     sel = a.select(color, height, 0, rng, explore=False, maps=maps,
                    greedy=Action("grasp", 4, 30, 30, 1.0))
     assert (sel.action.primitive, sel.action.row) == ("push", 30)
     a.note_outcome(Action("push", 4, 30, 30, 0.5), False, changed=True)
-    assert a.no_change_skip == [] and pick() == ("grasp", 4, 30, 30)
+    assert rule.failed == [] and pick() == ("grasp", 4, 30, 30)
     a.note_outcome(Action("grasp", 4, 30, 30, 1.0), False, changed=False)
     a.forget_outcomes()
     assert pick() == ("grasp", 4, 30, 30)
     # everything skipped: the plain greedy action rather than none
-    a.no_change_skip = [(p, r, 2, 2) for p in ("push", "grasp") for r in range(36)]
+    rule.failed = [(p, r, 2, 2) for p in ("push", "grasp") for r in range(36)]
     small = torch.zeros(36, 5, 5)
-    assert a.no_change_masks({"push": small, "grasp": small}, None) is None
+    c = Candidates({"push": small, "grasp": small}, np.zeros((5, 5), np.float32))
+    assert rule.restrict(c) is c
     off = make_agent()
+    assert off.rules == []  # off: the paper's argmax alone, which repeats
     off.note_outcome(Action("grasp", 4, 30, 30, 1.0), False, changed=False)
-    assert off.no_change_skip == [] and off.no_change_masks(maps, None) is None
+    assert off.select(color, height, 0, rng, explore=False, maps=maps).action.row == 30
 
 
 def test_no_change_skip_works_with_object_masks_and_edge_first():
@@ -560,7 +572,7 @@ def test_no_change_skip_refuses_bad_settings_by_name(value):
 def test_dilate_equals_one_square_window(r):
     """The action masks' separable dilation gives what one (2r + 1)^2 max window gives (the
     oracle), on random occupancy with objects at the borders."""
-    from pushgrasp.learning.agent import dilate
+    from pushgrasp.learning.selection.object_mask import dilate
 
     g = torch.Generator().manual_seed(r)
     occ = (torch.rand(1, 1, 70, 61, generator=g) > 0.97).float()

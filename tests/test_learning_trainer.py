@@ -122,7 +122,8 @@ def test_training_tells_the_selection_rules_each_outcome_and_forgets_at_a_reset(
                 d = min((a["rotation"] - b["rotation"]) % 36, (b["rotation"] - a["rotation"]) % 36)
                 near = max(abs(a["row"] - b["row"]), abs(a["col"] - b["col"])) <= 2
                 assert not (a["primitive"] == b["primitive"] and d <= 1 and near), (a, b)
-    assert [(p, r, i, j) for p, r, i, j in t.agent.no_change_skip] == [
+    (no_repeat,) = t.agent.rules
+    assert [(p, r, i, j) for p, r, i, j in no_repeat.failed] == [
         (r["primitive"], r["rotation"], r["row"], r["col"]) for r in log if r["scene"] == 2]
 
 
@@ -440,7 +441,8 @@ def test_trainer_wires_the_landing_check_into_selection_and_the_labels_argmax(tm
     cfg.ablation.grasp_only = True  # every action a grasp
     wc = EvenColumnsWorkcell(size=SIZE, n_objects=3, seed=0, block_half=4, push_pixels=8)
     t = Trainer(cfg, wc)
-    assert t.agent.landing_check == wc.landing_check
+    (landing,) = t.agent.rules  # learning.selection.landing.LandingCheck
+    assert landing.source == wc.landing_check and landing.num_rotations == 36
     t.run()
     rows = read_log(t.log_path)
     grasps = [r for r in rows if r["primitive"] == "grasp" and not r["explored"]]

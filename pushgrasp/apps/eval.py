@@ -160,9 +160,11 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
     # a workcell that cannot tell pushed-out objects apart (the real robot) reports None
     pushed_out = getattr(workcell, "objects_pushed_out", lambda: None)
     agent = getattr(policy, "agent", None)
-    if agent is not None:  # the heightmaps' extent, and the finger check of grasp_landing
+    if agent is not None:  # the heightmaps' extent, and the selection rules over this cell
+        from pushgrasp.learning.selection import selection_rules
+
         agent.set_view(*view_geometry(workcell))
-        agent.landing_check = getattr(workcell, "landing_check", None)
+        agent.set_rules(selection_rules(agent.cfg, agent.model_cfg.num_rotations, workcell))
     hm = workcell.observe()
     rows: list[dict] = []
     steps: list[Step] = []

@@ -29,6 +29,7 @@ import torch
 
 from pushgrasp.learning.agent import Agent
 from pushgrasp.learning.config import LearningConfig
+from pushgrasp.learning.selection import selection_rules
 from pushgrasp.learning.trainer import act
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
@@ -83,9 +84,9 @@ class ExperienceActor:
             cfg.agent, epsilon_start=epsilon, epsilon_end=epsilon, epsilon_decay=1.0)
         model = dataclasses.replace(cfg.model, device="cpu")
         self.agent = Agent(model, agent_cfg, cfg.ablation, normalization, heightmap_size=size,
-                           seed=cfg.trainer.seed)
+                           seed=cfg.trainer.seed,
+                           rules=selection_rules(agent_cfg, model.num_rotations, self.workcell))
         self.agent.set_view(size, margin)
-        self.agent.landing_check = getattr(self.workcell, "landing_check", None)  # as the trainer
         self.change_cfg = change or ChangeConfig()
         self.rng = np.random.default_rng(seed)
         self.version = -1  # of the online weights; the target's is agent.target_version

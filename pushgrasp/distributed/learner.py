@@ -63,11 +63,14 @@ class _Shape:
 
 class _LearnerSide:
     """The learner has no workcell: the scene lives in the actors. ``Trainer.step`` resets and
-    observes it between iterations, which here does nothing."""
+    observes it between iterations, which here does nothing. ``landing_check`` is the actors'
+    (``Workcell.landing_rule``, None without one), so that relabelled futures range over the
+    grasps the actors may select (``primitives.grasp_landing``)."""
 
-    def __init__(self, size: int, margin: int) -> None:
+    def __init__(self, size: int, margin: int, landing_check: Any = None) -> None:
         self.view = _Shape((size, size))
         self.cfg = WorkcellConfig(view_margin_pixels=margin)
+        self.landing_check = landing_check
 
     def reset(self, n_objects: int | None = None) -> None:
         pass
@@ -118,10 +121,9 @@ class ApeXTrainer(Trainer):
             self._generation = [0] * n
             self._handles = [self._make(i, 0) for i in range(n)]
             size, margin = ray.get(self._handles[0].view_geometry.remote())
-            super().__init__(cfg, _LearnerSide(int(size), int(margin)), normalization, change,
-                             callback=callback)
-            # primitives.grasp_landing: relabelled futures range over the grasps actors select
-            self.agent.landing_check = ray.get(self._handles[0].landing_rule.remote())
+            landing = ray.get(self._handles[0].landing_rule.remote())
+            super().__init__(cfg, _LearnerSide(int(size), int(margin), landing), normalization,
+                             change, callback=callback)
         except BaseException:
             self._shutdown()
             raise

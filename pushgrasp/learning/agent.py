@@ -6,7 +6,10 @@
   random action is (the paper does not say): ``exploration: primitive`` (default, VPG's code)
   picks the primitive at random and then that primitive's best pixel and rotation; ``uniform``
   picks primitive, rotation and pixel uniformly. With ``grasp_only`` and ``primitive``
-  exploration there is nothing to randomise, as in VPG's grasping-only baseline.
+  exploration there is nothing to randomise, as in VPG's grasping-only baseline. The options
+  around the argmax (the object mask, the landing check, no-repeat, edge-first) are the
+  selection rules of ``learning.selection``, one module each, composed as a list by
+  ``selection_rules``; the object mask and the landing check also bound the labels' argmax.
 - Rewards (eqs 42-45): 1 for a successful grasp, 0.5 for a push after which a change was
   detected (0 with ``no_push_reward``), otherwise 0; an action that was not executed earns 0.
 - Labels (eq. 34): ``y = r + gamma * max_a Q_target(s', a)``, the max over every pixel and
@@ -19,14 +22,8 @@
   ``Q_target(s', a*)`` with ``a* = argmax_a Q_online(s', a)`` (double DQN, van Hasselt et al.
   2016): the online maps of s' are the next selection's, so an iteration needs one full network
   pass instead of two, and a replayed label one rotation of the target net instead of 36.
-  ``action_mask: objects`` (an option; the paper lets every pixel compete) restricts the argmax
-  of selection and of the labels to pixels near an object, as SPOT (the paper's ref. [11])
-  masks its actions: the measured failure it removes is the grasp aimed at bare table, half of
-  all failed grasps of an unmasked run (docs/EXPERIMENTS.md). ``edge_first_pixels`` (an
-  option, selection only) takes a grasp on an object at the heightmap's border before the
-  greedy one (:meth:`Agent.edge_first`); the labels keep eq. 34's greedy action.
-  ``no_change_skip_pixels`` (an option, selection only) does not repeat an action that failed
-  and changed nothing until the scene changes (:meth:`Agent.no_change_masks`).
+  With the object mask or the landing check, the max and the argmax range over the actions
+  they allow (``Agent.candidates``); no-repeat and edge-first are selection only.
 - Loss (eq. 41): Huber (quadratic below |Q - y| = 1) on the executed pixel and rotation only;
   for a grasp optionally also on the rotation 180 degrees apart, which is the same parallel-jaw
   grasp (VPG). No other pixel contributes, so no other output receives gradient. The batch loss
@@ -48,13 +45,12 @@ is the line the apps print at start-up. The fp32 path is always available and
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint
 from pushgrasp.learning.config import AblationConfig, AgentConfig, ModelConfig
@@ -67,6 +63,8 @@ from pushgrasp.learning.device import (  # noqa: F401 - re-exported, the agent's
 )
 from pushgrasp.learning.networks import PRIMITIVES, PushGraspNet
 from pushgrasp.learning.policy_file import is_policy_file, load_policy
+from pushgrasp.learning.selection import Candidates, SelectionRule, selection_rules
+from pushgrasp.learning.selection.argmax import best_of
 from pushgrasp.perception.normalize import NormalizationConfig, normalize_color, normalize_depth
 from pushgrasp.workcell import Action
 
@@ -95,18 +93,6 @@ def huber(error: torch.Tensor, delta: float = 1.0) -> torch.Tensor:
     return torch.where(a < delta, 0.5 * error * error, delta * (a - 0.5 * delta))
 
 
-def dilate(occ: torch.Tensor, r: int) -> torch.Tensor:
-    """(1, 1, H, W) max over the (2r + 1)-pixel square around each pixel (Chebyshev distance r),
-    as a row pass then a column pass: the same values as one square window, in 2(2r + 1)
-    comparisons a pixel instead of (2r + 1)^2 (15x faster for the push mask's r = 25)."""
-    k = 2 * r + 1
-    rows = F.max_pool2d(occ, (1, k), stride=1, padding=(0, r))
-    return F.max_pool2d(rows, (k, 1), stride=1, padding=(r, 0))
-
-
-EDGE_FIRST_SKIP_PIXELS = 20  # edge_first: 4 cm (a block's longest side) around a failed grasp
-NO_CHANGE_SKIP_ROTATIONS = 1  # no_change_skip: rotation steps (10 degrees) either side skipped
-LANDING_CANDIDATES = 300  # highest-Q grasps a landing check may look through, best first
 
 
 @dataclass
@@ -132,7 +118,8 @@ class Agent:
     def __init__(self, model: ModelConfig, agent: AgentConfig | None = None,
                  ablation: AblationConfig | None = None,
                  normalization: NormalizationConfig | None = None,
-                 heightmap_size: int = 224, seed: int = 0) -> None:
+                 heightmap_size: int = 224, seed: int = 0,
+                 rules: Sequence[SelectionRule] | None = None) -> None:
         self.model_cfg, self.cfg = model, agent or AgentConfig()
         self.ablation = ablation or AblationConfig()
         self.norm = normalization or NormalizationConfig()
@@ -145,9 +132,6 @@ class Agent:
         # pixels along each side of the heightmap that lie outside the workspace, where no action
         # goes (``workcell.view_margin_pixels``; :meth:`set_view`)
         self.view_margin = 0
-        # set by the apps from the workcell (``Workcell.landing_check``; None: the best Q grasp)
-        self.landing_check: Callable[[np.ndarray], Callable[[int, int, int], bool] | None] | \
-            None = None
         self.device = resolve_device(model.device)
         self.amp_dtype = resolve_precision(model.precision, self.device)
         pad_color = normalize_color(np.zeros((1, 1, 3), np.uint8), self.norm)[0, 0]
@@ -167,13 +151,10 @@ class Agent:
         self.optimizer = torch.optim.SGD(self.online.parameters(), lr=self.cfg.learning_rate,
                                          momentum=momentum, weight_decay=self.cfg.weight_decay)
         self.updates = 0  # optimiser steps taken
-        # edge_first: the grasp the rule chose over the greedy one last, and the (row, col) of
-        # each such grasp that failed since the last successful grasp (the rule skips them)
-        self._edge_chosen: Action | None = None
-        self.edge_skip: list[tuple[int, int]] = []
-        # no_change_skip_pixels: (primitive, rotation, row, col) of each action that failed and
-        # changed nothing since the last change (the selection skips around them)
-        self.no_change_skip: list[tuple[str, int, int, int]] = []
+        # the selection rules around eq. 40 (``learning.selection``); without a workcell's
+        # landing check unless given
+        self.rules: list[SelectionRule] = list(
+            selection_rules(self.cfg, model.num_rotations) if rules is None else rules)
         self.target_version = 0  # number of target syncs; labels cached per version
 
     # -- inputs -----------------------------------------------------------------------------
@@ -216,12 +197,6 @@ class Agent:
             self.size = int(heightmap_size)
         self.view_margin = int(margin)
 
-    def _inside(self) -> torch.Tensor:
-        """(H, W) bool: the heightmap pixels inside the workspace (all but the view margin)."""
-        m, inside = self.view_margin, torch.zeros(self.size, self.size, dtype=torch.bool)
-        inside[m:self.size - m, m:self.size - m] = True
-        return inside.to(self.device)
-
     def describe(self) -> str:
         """Where the networks run and in which precision and layout (printed at start-up)."""
         return describe(self.device, self.amp_dtype, self.channels_last)
@@ -249,171 +224,35 @@ class Agent:
         c = self.cfg
         return max(c.epsilon_start * c.epsilon_decay ** iteration, c.epsilon_end)
 
-    def action_masks(self, height: np.ndarray) -> dict[str, torch.Tensor] | None:
-        """Pixels where each primitive may act (``action_mask: objects``), or None (all).
+    def candidates(self, maps: dict[str, torch.Tensor], height: np.ndarray) -> Candidates:
+        """The actions the rules that bound every choice allow on ``height`` (the view margin,
+        the object mask, the landing check): exploration's and eq. 34's argmax range over these."""
+        c = Candidates.of_view(maps, height, self.view_margin)
+        for rule in self.rules:
+            if not rule.selection_only:
+                c = rule.restrict(c)
+        return c
 
-        A pixel is allowed when an object pixel (height above ``mask_height``) lies within
-        ``grasp_mask_pixels`` (grasp) or ``push_mask_pixels`` (push) of it, in the Chebyshev
-        metric. An empty table allows every pixel (nothing to avoid). With a view margin
-        (:meth:`set_view`) only pixels inside the workspace are allowed, whatever the mode.
-        """
-        inside = self._inside() if self.view_margin else None
-        if self.cfg.action_mask == "none":
-            return None if inside is None else {"push": inside, "grasp": inside}
-        occ = torch.from_numpy(np.asarray(height) > self.cfg.mask_height).float()[None, None]
-        if not bool(occ.any()):
-            return None if inside is None else {"push": inside, "grasp": inside}
-        out = {}
-        for p, r in (("push", self.cfg.push_mask_pixels), ("grasp", self.cfg.grasp_mask_pixels)):
-            m = (dilate(occ, r)[0, 0] > 0).to(self.device)
-            out[p] = m if inside is None else m & inside
-        return out
+    def argmax(self, maps: dict[str, torch.Tensor], height: np.ndarray) -> Action:
+        """Eq. 40 over the actions :meth:`candidates` allows: the labels' argmax."""
+        return best_of(self.candidates(maps, height))
 
-    def greedy(self, maps: dict[str, torch.Tensor],
-               masks: dict[str, torch.Tensor] | None = None,
-               landing: Callable[[int, int, int], bool] | None = None) -> Action:
-        """Eq. 40: the pixel, rotation and primitive of the largest Q over the given maps
-        (over the pixels ``masks`` allows, per primitive, when given). ``landing`` (the
-        workcell's ``landing_check``): the grasp is the best of the ``LANDING_CANDIDATES``
-        highest-Q grasps it accepts, the best grasp if it accepts none."""
-        best: Action | None = None
-        for p, m in maps.items():
-            if masks is not None:
-                m = m.masked_fill(~masks[p], float("-inf"))  # (H, W) broadcast over rotations
-            cand = self._landing_grasp(m, landing) if p == "grasp" and landing else None
-            if cand is None:
-                cand = self._argmax_action(p, m)
-            if best is None or cand.q_value > best.q_value:
-                best = cand
-        assert best is not None
-        return best
-
-    @classmethod
-    def _argmax_action(cls, primitive: str, m: torch.Tensor) -> Action:
-        """The action at the largest value of the (36, H, W) map ``m``."""
-        flat = int(torch.argmax(m))
-        return Action(primitive, *cls._unravel(flat, m), float(m.reshape(-1)[flat]),
-                      num_rotations=int(m.shape[0]))
-
-    @staticmethod
-    def _unravel(flat: int, m: torch.Tensor) -> tuple[int, int, int]:
-        """(rotation, row, col) of flat index ``flat`` into a (36, H, W) map."""
-        r, rem = divmod(flat, m.shape[1] * m.shape[2])
-        row, col = divmod(rem, m.shape[2])
-        return r, row, col
-
-    @classmethod
-    def _landing_grasp(cls, m: torch.Tensor, landing: Callable[[int, int, int], bool]
-                       ) -> Action | None:
-        q, idx = torch.topk(m.reshape(-1), min(LANDING_CANDIDATES, m.numel()))
-        for qq, flat in zip(q.tolist(), idx.tolist(), strict=True):
-            if not np.isfinite(qq):
-                break
-            r, row, col = cls._unravel(flat, m)
-            if landing(r, row, col):
-                return Action("grasp", r, row, col, qq, num_rotations=int(m.shape[0]))
-        return None
-
-    def edge_first(self, best: Action, grasp_q: torch.Tensor, height: np.ndarray,
-                   masks: dict[str, torch.Tensor] | None,
-                   landing: Callable[[int, int, int], bool] | None) -> Action:
-        """``edge_first_pixels`` (an option; selection only): the best grasp centred on an object
-        (a pixel of ``height`` above ``mask_height``) within that many pixels of the workspace's
-        border (the heightmap's, inside any view margin), among those ``masks`` and ``landing``
-        allow, replaces the greedy action ``best`` when its Q is at most ``edge_first_bonus``
-        below ``best``'s. Objects at the workspace edge are then cleared first, before a grasp
-        next to them can knock them over it. The labels (:meth:`next_values`,
-        :meth:`bootstrap`) keep eq. 34's greedy action. Where a grasp it chose failed, it stays
-        away until a grasp succeeds (:meth:`note_outcome`)."""
-        h, w = grasp_q.shape[-2:]
-        k = self.cfg.edge_first_pixels + self.view_margin  # from the workspace's border
-        band = torch.from_numpy(np.asarray(height) > self.cfg.mask_height).to(grasp_q.device)
-        band[k:h - k, k:w - k] = False
-        if self.view_margin:
-            band &= self._inside()
-        s = EDGE_FIRST_SKIP_PIXELS
-        for r, c in self.edge_skip:  # an edge-first grasp failed there: not again yet
-            band[max(r - s, 0):r + s + 1, max(c - s, 0):c + s + 1] = False
-        if masks is not None:  # (H, W), or (36, H, W) from no_change_masks
-            band = band & masks["grasp"]
-        if not bool(band.any()):
-            return best
-        m = grasp_q.masked_fill(~band, float("-inf"))
-        cand = self._landing_grasp(m, landing) if landing else None
-        if cand is None and landing is None:
-            cand = self._argmax_action("grasp", m)
-        if cand is None or cand.q_value + self.cfg.edge_first_bonus < best.q_value:
-            return best
-        return cand
+    def set_rules(self, rules: Sequence[SelectionRule]) -> None:
+        """Select with ``rules`` (``learning.selection.selection_rules``), fresh memories."""
+        self.rules = list(rules)
 
     def note_outcome(self, action: Action, grasp_success: bool,
                      changed: bool | None = None) -> None:
-        """Tell the selection rules how an action went (``changed``: a change was detected
-        after it, eq. 45; None: not known, which leaves ``no_change_skip`` alone).
-
-        ``edge_first``: when a grasp it chose over the greedy one fails, the rule skips grasps
-        within ``EDGE_FIRST_SKIP_PIXELS`` of that spot until a grasp succeeds (the greedy choice
-        may still go there), so objects it cannot hold do not become a streak of failures.
-        ``no_change_skip_pixels``: an action that failed and changed nothing is remembered until
-        a change is detected (:meth:`no_change_masks`)."""
-        if self.cfg.no_change_skip_pixels > 0 and changed is not None:
-            if changed or grasp_success:
-                self.no_change_skip = []
-            else:
-                self.no_change_skip.append((action.primitive, int(action.rotation),
-                                            int(action.row), int(action.col)))
-        if action.primitive != "grasp":
-            return
-        if grasp_success:
-            self.edge_skip = []
-        elif self._edge_chosen is not None and action == self._edge_chosen:
-            self.edge_skip.append((action.row, action.col))
+        """Tell the selection rules how the selected ``action`` went (``changed``: a change was
+        detected after it, eq. 45; None: not known)."""
+        for rule in self.rules:
+            rule.observe(action, grasp_success, changed)
 
     def forget_outcomes(self) -> None:
         """A new scene (a reset, a new evaluation run): the selection rules' memories of failed
         actions belong to the old one."""
-        self.edge_skip, self.no_change_skip, self._edge_chosen = [], [], None
-
-    def _skipped_rotations(self, primitive: str, rotation: int) -> list[int]:
-        """The rotations ``no_change_skip`` avoids around a failed ``rotation``: one step
-        either side, and for a grasp the same steps 180 degrees apart (the same jaw line)."""
-        k, d = self.model_cfg.num_rotations, NO_CHANGE_SKIP_ROTATIONS
-        centres = [rotation, rotation + k // 2] if primitive == "grasp" else [rotation]
-        return sorted({(c + j) % k for c in centres for j in range(-d, d + 1)})
-
-    def no_change_masks(self, maps: dict[str, torch.Tensor],
-                        masks: dict[str, torch.Tensor] | None
-                        ) -> dict[str, torch.Tensor] | None:
-        """``no_change_skip_pixels`` (an option; selection only): ``masks`` (each (H, W), or
-        None: every pixel) as (36, H, W) masks without the actions near one that failed and
-        changed nothing since the last change (:meth:`note_outcome`): the same primitive within
-        that many pixels (Chebyshev) and :meth:`_skipped_rotations`. The scene is as it was, so
-        the same action would fail again (in the logs of held-out runs, 2-6 % of such repeats
-        succeeded; docs/EXPERIMENTS.md section 25). None when the rule is off, nothing is
-        remembered, or it would leave no action at all (then the plain masks apply)."""
-        s = self.cfg.no_change_skip_pixels
-        if s <= 0 or not self.no_change_skip:
-            return None
-        out = {}
-        for p, m in maps.items():
-            base = (torch.ones(m.shape[-2:], dtype=torch.bool, device=m.device) if masks is None
-                    else masks[p])
-            allow = base.expand(m.shape).clone()
-            for prim, rot, row, col in self.no_change_skip:
-                if prim != p:
-                    continue
-                for r in self._skipped_rotations(prim, rot):
-                    allow[r, max(row - s, 0):row + s + 1, max(col - s, 0):col + s + 1] = False
-            out[p] = allow
-        if not any(bool(v.any()) for v in out.values()):
-            return None
-        return out
-
-    def _landing_on(self, height: np.ndarray) -> Callable[[int, int, int], bool] | None:
-        """The workcell's landing check on ``height`` (None: none is set)."""
-        if self.landing_check is None:
-            return None
-        return self.landing_check(height, num_rotations=self.model_cfg.num_rotations)
+        for rule in self.rules:
+            rule.reset()
 
     def select(self, color: np.ndarray, height: np.ndarray, iteration: int,
                rng: np.random.Generator, explore: bool = True,
@@ -421,31 +260,32 @@ class Agent:
                greedy: Action | None = None) -> Selection:
         """Epsilon-greedy action at ``iteration`` (``explore=False``: greedy, epsilon 0).
 
-        ``maps``: the online Q maps of this heightmap when already computed (``double`` labels);
-        ``greedy``: :meth:`greedy`'s action on those maps when already found (the argmax of
-        :meth:`bootstrap`, :meth:`action_at`), which spares a second landing search.
+        The greedy action is eq. 40 over :meth:`candidates`, narrowed further by the
+        selection-only rules, which may then override it. ``maps``: the online Q maps of this
+        heightmap when already computed (``double`` labels); ``greedy``: :meth:`argmax` on
+        those maps when already found (the argmax of :meth:`bootstrap`, :meth:`action_at`),
+        which spares a second landing search.
         """
         if greedy is not None and maps is None:
             raise ValueError("select: greedy= is the greedy action on given maps; pass maps=")
         maps = self.q_maps(color, height) if maps is None else maps
-        masks = self.action_masks(height)
-        landing = self._landing_on(height)
+        bounds = self.candidates(maps, height)
         eps = self.epsilon(iteration) if explore else 0.0
         explored = bool(explore and rng.random() < eps)
-        self._edge_chosen = None  # set below only when edge_first overrides this selection
         if not explored:
-            skip = self.no_change_masks(maps, masks)
-            if skip is not None:  # the bootstrap's argmax may be a skipped action: search again
-                masks, greedy = skip, None
-            action = greedy if greedy is not None else self.greedy(maps, masks, landing)
-            if self.cfg.edge_first_pixels > 0 and "grasp" in maps:
-                greedy_action = action
-                action = self.edge_first(action, maps["grasp"], height, masks, landing)
-                if action is not greedy_action:
-                    self._edge_chosen = action
+            c = bounds
+            for rule in self.rules:
+                if rule.selection_only:
+                    c = rule.restrict(c)
+            if c is not bounds:  # the bootstrap's argmax may be a skipped action: search again
+                greedy = None
+            action = greedy if greedy is not None else best_of(c)
+            for rule in self.rules:
+                if rule.selection_only:
+                    action = rule.override(action, c)
         elif self.cfg.exploration == "primitive":
             p = self.primitives[int(rng.integers(len(self.primitives)))]
-            action = self.greedy({p: maps[p]}, masks, landing)
+            action = best_of(bounds.only(p))
         else:
             p = self.primitives[int(rng.integers(len(self.primitives)))]
             r = int(rng.integers(self.model_cfg.num_rotations))
@@ -458,15 +298,14 @@ class Agent:
     # -- learning ---------------------------------------------------------------------------
     def next_values(self, colors: np.ndarray, heights: np.ndarray) -> np.ndarray:
         """max_a Q_target(s', a) over both primitives, every rotation and pixel, per state
-        (over the actions :meth:`greedy` may take, with the landing check where one is set)."""
+        (over the actions :meth:`candidates` allows: the landing check, the object mask)."""
         colors, heights = np.asarray(colors), np.asarray(heights)
         if colors.ndim == 3:
             colors, heights = colors[None], heights[None]
         out = np.empty(len(colors), np.float64)
         for i in range(len(colors)):
             maps = self.q_maps(colors[i], heights[i], network="target")
-            out[i] = self.greedy(maps, self.action_masks(heights[i]),
-                                 self._landing_on(heights[i])).q_value
+            out[i] = self.argmax(maps, heights[i]).q_value
         return out
 
     @staticmethod
@@ -511,8 +350,7 @@ class Agent:
         if self.cfg.future_value != "double":
             return float(self.next_values(color, height)[0]), None, None
         maps = self.q_maps(color, height)
-        best = self.action_code(self.greedy(maps, self.action_masks(height),
-                                            self._landing_on(height)))
+        best = self.action_code(self.argmax(maps, height))
         return float(self.target_values_at(color, height, best)[0]), best, maps
 
     @staticmethod

@@ -61,6 +61,7 @@ from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint, save
 from pushgrasp.learning.config import LearningConfig
 from pushgrasp.learning.policy_file import is_policy_file, load_policy, shipped_or_path
 from pushgrasp.learning.replay import ReplayBuffer
+from pushgrasp.learning.selection import selection_rules
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
 from pushgrasp.workcell import RESET_OUT, view_geometry
@@ -201,9 +202,9 @@ class Trainer:
         tc = cfg.trainer
         size, margin = view_geometry(workcell)
         self.agent = Agent(cfg.model, cfg.agent, cfg.ablation, normalization,
-                           heightmap_size=size, seed=tc.seed)
+                           heightmap_size=size, seed=tc.seed,
+                           rules=selection_rules(cfg.agent, cfg.model.num_rotations, workcell))
         self.agent.set_view(size, margin)
-        self.agent.landing_check = getattr(workcell, "landing_check", None)  # grasp_landing
         self.replay = ReplayBuffer(cfg.replay, (size, size))
         self.rng = np.random.default_rng(tc.seed)
         self.iteration = 0
