@@ -88,3 +88,39 @@ def test_resume_refuses_conflicting_overrides_by_name(saved_run):
 def test_resume_without_a_saved_config_keeps_the_given_one(tmp_path):
     cfg = OmegaConf.create({"resume": True, "iterations": 3})
     assert resumed_config(cfg, str(tmp_path), ["resume=true"]) is cfg
+
+
+def test_the_former_simulation_contact_stop_key_fails_in_one_line_naming_the_new(
+        tmp_path, monkeypatch, capsys):
+    """``robot.arm.contact_stop_force`` (the simulation's former key) stops pushgrasp-train at
+    start-up, exit status 2, one line naming ``robot.contact_stop_force`` (the real arm's key,
+    now both backends')."""
+    import sys
+
+    from pushgrasp.apps.train import main
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("HYDRA_FULL_ERROR", raising=False)
+    monkeypatch.setattr(sys, "argv", [
+        "pushgrasp-train", "model=light", "iterations=1", f"run_dir={tmp_path / 'run'}",
+        "progress=false", "robot.arm.contact_stop_force=150", f"hydra.run.dir={tmp_path}"])
+    with pytest.raises(SystemExit) as exit_:
+        main()
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert exit_.value.code == 2 and len(err) == 1, err
+    assert err[0].startswith("pushgrasp-train: ") and "is now robot.contact_stop_force" in err[0]
+    assert not os.path.exists(tmp_path / "run" / "log.jsonl")
+
+
+def test_resuming_a_run_saved_with_the_former_contact_stop_key_names_the_new(tmp_path):
+    """A run saved before the rename (``robot.arm.contact_stop_force`` in its config.yaml) is
+    refused at resume in one line naming the file and ``robot.contact_stop_force``."""
+    from pushgrasp.apps.train import _saved_run_config
+
+    (tmp_path / "config.yaml").write_text(
+        "robot:\n  backend: sim\n  arm:\n    contact_stop_force: 0.0\n")
+    with pytest.raises(ValueError) as err:
+        _saved_run_config(str(tmp_path))
+    msg = str(err.value)
+    assert "\n" not in msg and str(tmp_path / "config.yaml") in msg
+    assert "robot.arm.contact_stop_force is now robot.contact_stop_force" in msg

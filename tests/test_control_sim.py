@@ -115,7 +115,7 @@ def _row_of_three_cubes(world, yaw):
 @pytest.mark.parametrize("yaw", [0.0, 1.2])
 def test_a_guarded_descent_onto_packed_neighbours_fails_without_shoving_them(yaw):
     """The middle cube of a row packed 2 mm apart, jaw along the row: the open fingers come
-    down on the outer cubes' tops. With ``robot.arm.contact_stop_force=150`` (about a real UR5's
+    down on the outer cubes' tops. With ``robot.contact_stop_force=150`` (about a real UR5's
     protective stop) the descent stops there, the grasp fails and no cube moves 2 mm; without
     the guard the descent presses on and shoves the neighbours (3-12 mm measured)."""
     from pushgrasp.hal.sim.config import SimConfig
@@ -123,7 +123,7 @@ def test_a_guarded_descent_onto_packed_neighbours_fails_without_shoving_them(yaw
     shifts = {}
     for force in (150.0, 0.0):
         cfg = SimConfig()
-        cfg.arm.contact_stop_force = force
+        cfg.contact_stop_force = force
         w = sim_world.SimWorld(cfg, seed=0)
         before = _row_of_three_cubes(w, yaw)
         ok = primitives.grasp(w.arm, w.gripper, -0.5, 0.0, 0.052, yaw, w.workspace, CFG)

@@ -155,7 +155,7 @@ def test_guarded_descent_stops_at_the_contact_force_and_holds_there():
     stops on touching the table and holds there, pressing about the threshold instead of the
     joint torque limits; without the guard (or with threshold 0) it presses on to a stall."""
     cfg = SimConfig()
-    cfg.arm.contact_stop_force = 20.0
+    cfg.contact_stop_force = 20.0
     w = SimWorld(cfg, seed=0)
     q0 = w.arm.joint_positions()
     q1 = ik.ik_nearest(_down(-0.5, 0.0, -0.06), q0)
@@ -167,13 +167,13 @@ def test_guarded_descent_stops_at_the_contact_force_and_holds_there():
     tip_z = w.tcp_points(w.arm.joint_positions()[None])[0, 2]
     assert -0.004 < tip_z < 0.01  # on the table, not 6 cm into it
     w.step(50)
-    assert w.gripper_contact_force() < 3 * cfg.arm.contact_stop_force
+    assert w.gripper_contact_force() < 3 * cfg.contact_stop_force
     assert w.scene.check_fault() is None
 
     plain = SimWorld(cfg, seed=0)  # an ordinary motion is not guarded
     with pytest.raises(HardwareTimeout, match="did not settle"):
         plain.arm.execute(traj)
-    assert plain.gripper_contact_force() > 10 * cfg.arm.contact_stop_force
+    assert plain.gripper_contact_force() > 10 * cfg.contact_stop_force
     off = SimWorld(SimConfig(), seed=0)  # threshold 0: the guard is off
     with pytest.raises(HardwareTimeout, match="did not settle"):
         off.arm.execute(traj, stop_on_contact=True)
@@ -181,13 +181,13 @@ def test_guarded_descent_stops_at_the_contact_force_and_holds_there():
 
 def test_guarded_motion_in_free_space_completes(world):
     world.reset_robot()
-    world.cfg.arm.contact_stop_force = 5.0
+    world.cfg.contact_stop_force = 5.0
     try:
         q0 = world.arm.joint_positions()
         q1 = q0 + np.array([0.1, -0.05, 0.05, 0.0, 0.0, 0.2])
         world.arm.execute(trajectory.quintic(q0, q1, 0.5), stop_on_contact=True)
     finally:
-        world.cfg.arm.contact_stop_force = 0.0
+        world.cfg.contact_stop_force = 0.0
     assert np.abs(world.arm.joint_positions() - q1).max() <= world.cfg.arm.settle_tolerance
 
 

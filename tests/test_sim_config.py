@@ -7,7 +7,7 @@ import pytest
 import yaml
 from omegaconf import OmegaConf
 
-from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.hal.sim.config import ArmConfig, SimConfig
 
 
 def _yaml() -> dict:
@@ -32,7 +32,6 @@ def test_yaml_merges_into_the_structured_schema_and_builds_the_dataclass():
     ("physics", "integrator", "rk4", "integrator"),
     ("arm", "controller", "magic", "controller"),
     ("arm", "home_q", [0.0, 1.0], "home_q"),
-    ("arm", "contact_stop_force", -5.0, "contact_stop_force"),
     ("gripper", "default_force", 80.0, "force"),
     ("camera", "look_at", [-0.55, 0.0, 0.80], "look_at"),
     ("camera", "depth_noise_std", -1.0, "depth_noise_std"),
@@ -47,6 +46,20 @@ def test_bad_values_name_the_field(section, field, value, match):
             camera_axes(cfg)
         else:
             SimConfig(**{f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)})
+
+
+def test_the_contact_stop_has_the_real_arms_key():
+    """One key for both backends, ``robot.contact_stop_force``, top-level as on the real arm;
+    the simulation's arm section no longer has one (the apps name the new key for the old)."""
+    from pushgrasp.hal.real.config import RealConfig
+
+    fields = {f.name for f in dataclasses.fields(SimConfig)}
+    assert "contact_stop_force" in fields and "contact_stop_force" in {
+        f.name for f in dataclasses.fields(RealConfig)}
+    assert "contact_stop_force" not in {f.name for f in dataclasses.fields(ArmConfig)}
+    assert SimConfig(contact_stop_force=150.0).contact_stop_force == 150.0
+    with pytest.raises(ValueError, match=r"robot\.contact_stop_force must be >= 0"):
+        SimConfig(contact_stop_force=-5.0)
 
 
 def test_world_refuses_a_foreign_config_object():

@@ -31,6 +31,8 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from pushgrasp.apps.config import CONFIG_MODULE, CONFIG_PATH
 
 USAGE_ERROR = 2  # exit status of a user's mistake (argparse's)
+# keys that were renamed (one name per concept across the robot backends): old -> new
+RENAMED_KEYS = {"robot.arm.contact_stop_force": "robot.contact_stop_force"}
 _TRUE = ("true", "yes", "on", "1")
 
 
@@ -119,6 +121,8 @@ def one_line(app: str, exc: BaseException) -> str:
         if isinstance(key_error, ConfigKeyError | ConfigAttributeError) and (
                 " not in " in str(key_error) or "not found" in str(key_error)):
             key = getattr(key_error, "full_key", None) or getattr(key_error, "key", "?")
+            if key in RENAMED_KEYS:
+                return renamed(str(key))
             return f"unknown key {key!r}: {app} has no such setting; {see}"
         if cause is not None:  # "Error merging override iterations=abc" <- ValidationError
             what = _first_line(str(exc)).removeprefix("Error merging override ")
@@ -128,6 +132,13 @@ def one_line(app: str, exc: BaseException) -> str:
 
 class UnknownKeys(UserError):
     """Keys of the composed config that its schema does not have (e.g. from ``+foo=1``)."""
+
+
+def renamed(key: str) -> str:
+    """The one-line message for a key of ``RENAMED_KEYS``, naming its new spelling."""
+    new = RENAMED_KEYS[key]
+    return (f"{key} is now {new}, one key for every robot backend: set {new}=... instead "
+            f"(and in the config.yaml of a run made before)")
 
 
 def unknown_keys(cfg: Any, prefix: str = "") -> list[str]:
@@ -153,6 +164,9 @@ def unknown_keys(cfg: Any, prefix: str = "") -> list[str]:
 
 def reject_unknown_keys(app: str, cfg: DictConfig) -> None:
     bad = unknown_keys(cfg)
+    old = [k for k in bad if k in RENAMED_KEYS]
+    if old:
+        raise UnknownKeys(renamed(old[0]))
     if bad:
         keys = ", ".join(repr(k) for k in bad)
         raise UnknownKeys(f"unknown key{'s' if len(bad) > 1 else ''} {keys}: {app} has no such "

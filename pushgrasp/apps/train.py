@@ -32,7 +32,7 @@ from collections import deque
 
 from omegaconf import DictConfig, OmegaConf
 
-from pushgrasp.apps.cli import hydra_app
+from pushgrasp.apps.cli import RENAMED_KEYS, hydra_app, renamed
 from pushgrasp.apps.config import flat_keys, register, to_objects
 from pushgrasp.apps.report import write_text
 
@@ -131,6 +131,9 @@ def _saved_run_config(run_dir: str) -> DictConfig | None:
     try:
         return OmegaConf.merge(schema, saved)
     except Exception as exc:
+        key = getattr(exc, "full_key", None)
+        if key in RENAMED_KEYS:
+            raise ValueError(f"{path}: {renamed(key)}") from None
         raise ValueError(f"{path} does not fit this version of pushgrasp-train "
                          f"({' '.join(str(exc).split())})") from None
 

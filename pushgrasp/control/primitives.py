@@ -26,8 +26,8 @@ finger footprint plus a margin); the push end point is clipped along the push li
 coordinate (VPG), so the push direction is always ``theta``.
 
 The two descents are guarded moves (``Arm.execute(..., stop_on_contact=True)``): where the
-device's contact threshold is on (simulation ``robot.arm.contact_stop_force``, real arm
-``robot.contact_stop_force``; both 0, off, by default) a descent that meets an object stops there
+device's contact threshold is on (``robot.contact_stop_force`` on the simulated and the real
+arm; 0, off, by default) a descent that meets an object stops there
 and counts as blocked; with it off the arm presses on to a stall, as before. The push stroke is
 never guarded (it must push).
 

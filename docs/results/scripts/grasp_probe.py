@@ -3,7 +3,7 @@
 Over RUNS packed training scenes (``scenario=train scenario.layout=packed``, seeded [0, run]),
 every block with another block within 3 mm is grasped at its centre with the paper's primitives
 (full opening), the jaw along each of the block's two axes (AXES=4: and its two diagonals),
-each grasp from the same fresh reset, with ``robot.arm.contact_stop_force=FORCE`` (0: the
+each grasp from the same fresh reset, with ``robot.contact_stop_force=FORCE`` (0: the
 descent presses on to a stall). Each grasp is classed on the heightmap before it: ``clear``
 where some opening up to the full one lets both RG2 pads land clear of everything (the
 primitives' own landing check, ``perception.grasp_opening.clear_opening``), else ``blocked``.
@@ -34,7 +34,7 @@ axes = int(os.environ.get("AXES", "2"))
 if axes not in (2, 4):
     sys.exit(f"AXES must be 2 (the block's axes) or 4 (and its diagonals), got {axes}")
 with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-    cfg = compose("eval", overrides=["checkpoint=x", f"robot.arm.contact_stop_force={force}"]
+    cfg = compose("eval", overrides=["checkpoint=x", f"robot.contact_stop_force={force}"]
                   + over)
 scenario = load_scenario("train")
 scenario.layout = "packed"

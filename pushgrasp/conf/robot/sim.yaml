@@ -2,6 +2,7 @@
 # pushgrasp.hal.sim.config.SimConfig, which documents every choice.
 #   pushgrasp-train robot=sim robot.camera.depth_noise_std=0.001
 backend: sim
+contact_stop_force: 0.0     # N; descents stop at this gripper contact force (0: press on to a stall)
 physics:
   timestep: 0.002           # s (500 Hz)
   integrator: implicitfast  # euler | implicit | implicitfast
@@ -27,7 +28,6 @@ arm:
   settle_velocity: 0.01     # rad/s
   settle_timeout: 1.0       # s (simulated)
   settle_rest_tolerance: 0.001  # rad; at the timeout a resting arm this close is accepted
-  contact_stop_force: 0.0   # N; descents stop at this gripper contact force (0: press on to a stall)
 gripper:
   max_width: 0.110          # m, RG2 stroke
   min_force: 3.0            # N

@@ -135,8 +135,8 @@ class RealConfig:
     stop_deceleration: float = 3.0  # rad/s^2 for stopj
     #: N: a motion run with ``stop_on_contact`` (the primitives' descents) is stopped (stopj)
     #: when the controller's TCP force estimate, zeroed as the motion starts, exceeds this;
-    #: 0: off, guarded motions run as ordinary ones (the simulation's
-    #: ``robot.arm.contact_stop_force``)
+    #: 0: off, guarded motions run as ordinary ones (the simulation takes the same key,
+    #: ``robot.contact_stop_force``, at its gripper's contact force)
     contact_stop_force: float = 0.0
     #: Output integer register each program sets to -token first and +token last, so start and
     #: completion are seen in the RTDE stream (a program that stops between was aborted).

@@ -52,10 +52,6 @@ class ArmConfig:
     # accepted: a steady offset under a light load (a few N on the wrist give 0.2-0.5 mrad), not
     # a blocked arm (28-165 mrad measured); equal to settle_tolerance: the timeout always raises
     settle_rest_tolerance: float = 0.001
-    # N: a motion run with ``stop_on_contact`` (the primitives' descents) stops where it is as
-    # soon as the contact force on the gripper exceeds this, as a guarded move on the real arm
-    # does; 0: it presses on to the end and stalls there (up to the joint torque limits)
-    contact_stop_force: float = 0.0
 
 
 FINGER_SERVO_KP = 5000.0  # N/m, the position servo of each RG2 finger (model.py)
@@ -128,6 +124,11 @@ class SimConfig:
     """Everything ``SimWorld`` needs; hydra group ``robot=sim``."""
 
     backend: str = "sim"
+    # N: a motion run with ``stop_on_contact`` (the primitives' descents) stops where it is as
+    # soon as the contact force on the gripper exceeds this, as a guarded move on the real arm
+    # does; 0: it presses on to the end and stalls there (up to the joint torque limits). The
+    # real arm's key (``hal.real.config.RealConfig.contact_stop_force``): one name for both
+    contact_stop_force: float = 0.0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     arm: ArmConfig = field(default_factory=ArmConfig)
     gripper: GripperConfig = field(default_factory=GripperConfig)
@@ -165,9 +166,9 @@ def validate(cfg: SimConfig) -> None:
                          f"{a.settle_rest_tolerance} and {a.settle_tolerance}")
     if a.kp <= 0 or a.kd <= 0:
         raise ValueError(f"robot.arm.kp and kd must be > 0, got kp={a.kp}, kd={a.kd}")
-    if not a.contact_stop_force >= 0:
-        raise ValueError(f"robot.arm.contact_stop_force must be >= 0 N (0: off), got "
-                         f"{a.contact_stop_force}")
+    if not cfg.contact_stop_force >= 0:
+        raise ValueError(f"robot.contact_stop_force must be >= 0 N (0: off), got "
+                         f"{cfg.contact_stop_force}")
     if not 0 < g.max_width <= 0.2:
         raise ValueError(f"robot.gripper.max_width must be in (0, 0.2] m, got {g.max_width}")
     if not 0 < g.min_force <= g.default_force <= g.max_force:

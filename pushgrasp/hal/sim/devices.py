@@ -153,7 +153,7 @@ class SimArm(_SimDevice, Arm):
     def execute(self, trajectory: JointTrajectory, stop_on_contact: bool = False) -> None:
         """Track ``trajectory`` at the physics rate, then hold its end until settled.
 
-        ``stop_on_contact`` with ``arm.contact_stop_force > 0``: after each step the net contact
+        ``stop_on_contact`` with ``robot.contact_stop_force > 0``: after each step the net contact
         force on the gripper is read (``SimWorld.gripper_contact_force``); above the threshold
         the arm holds the joints it has reached, settles there and ``ContactStop`` is raised.
 
@@ -187,7 +187,7 @@ class SimArm(_SimDevice, Arm):
         qs = np.empty((n, 6))
         qpos = w.data.qpos
         a = w.cfg.arm
-        stop_force = float(a.contact_stop_force) if stop_on_contact else 0.0
+        stop_force = float(w.cfg.contact_stop_force) if stop_on_contact else 0.0
         contact = None
         for k in range(n):
             w._arm_target = (q_d[k], qd_d[k], qdd_d[k])
@@ -233,7 +233,7 @@ class SimArm(_SimDevice, Arm):
         if contact is not None:
             raise ContactStop(f"stopped on contact {contact[0]:.3f} s into a {duration:.3f} s "
                               f"motion: {contact[1]:.1f} N on the gripper (threshold "
-                              f"robot.arm.contact_stop_force={stop_force:g} N)")
+                              f"robot.contact_stop_force={stop_force:g} N)")
 
     def _record(self, report: TrackingReport) -> None:
         self.last_tracking = report
