@@ -285,23 +285,6 @@ def _nearest_angle(a: float, ref: float, lo: float, hi: float) -> float | None:
     return None
 
 
-def nearest_equivalent(
-    q: np.ndarray, q_ref: np.ndarray, limits: np.ndarray = JOINT_LIMITS
-) -> np.ndarray | None:
-    """Per joint, the ``q + 2 pi k`` nearest to ``q_ref`` inside ``limits`` (6, 2); None if some
-    joint has no equivalent inside its limits."""
-    out = [
-        _nearest_angle(a, r, lo, hi)
-        for a, r, (lo, hi) in zip(
-            np.asarray(q, float).tolist(),
-            np.asarray(q_ref, float).tolist(),
-            np.asarray(limits, float).tolist(),
-            strict=True,
-        )
-    ]
-    return None if any(c is None for c in out) else np.array(out)
-
-
 def ik_nearest(
     T: np.ndarray,
     q_ref: np.ndarray,

@@ -109,9 +109,6 @@ class ReplayBuffer:
             raise IndexError("the replay buffer is empty")
         return (self.added - 1) % self.cfg.capacity
 
-    def live_slots(self) -> np.ndarray:
-        return np.arange(len(self))
-
     # -- adding -----------------------------------------------------------------------------
     def add(self, color: np.ndarray, height: np.ndarray, primitive: str, rotation: int, row: int,
             col: int, reward: float, next_color: np.ndarray, next_height: np.ndarray,

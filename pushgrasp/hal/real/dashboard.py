@@ -234,6 +234,3 @@ class DashboardClient:
 
     def close_safety_popup(self) -> None:
         self._expect("close safety popup", CLOSING_SAFETY_POPUP)
-
-    def close_popup(self) -> None:
-        self._expect("close popup", CLOSING_POPUP)

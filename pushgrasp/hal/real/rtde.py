@@ -787,10 +787,6 @@ class RTDEClient:
     # -- state ---------------------------------------------------------------------------
 
     @property
-    def output_recipe(self) -> Recipe | None:
-        return self._output
-
-    @property
     def packets_received(self) -> int:
         return self._seq
 
