@@ -30,7 +30,7 @@ import torch
 from pushgrasp.learning.agent import Agent
 from pushgrasp.learning.config import LearningConfig
 from pushgrasp.learning.selection import selection_rules
-from pushgrasp.learning.trainer import act
+from pushgrasp.learning.trainer import take_step
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
 from pushgrasp.workcell import view_geometry
@@ -130,24 +130,15 @@ class ExperienceActor:
             self.state = wc.observe()
             self.no_change_streak = 0
         state = self.state
-        t0 = time.perf_counter()
-        sel = agent.select(state.color, state.height, iteration, self.rng)
-        t_net = time.perf_counter() - t0
-        action = sel.action
-        acted = act(wc, action, state, change_detected, self.change_cfg, self.cfg,
-                    self.no_change_streak)  # as the trainer judges it
+        step = take_step(agent, wc, state, iteration, self.rng, change_detected, self.change_cfg,
+                         self.cfg, self.no_change_streak)  # the trainer's step
+        sel, acted, terminal, label = step.selection, step.acted, step.terminal, step.label
+        action, next_action = sel.action, step.next_action
+        t_net = step.seconds_select + step.seconds_label
         outcome, nxt, changed, r = acted.outcome, acted.next_state, acted.changed, acted.reward
         t_perc, reason = acted.seconds_perception, acted.reset_reason
         self.no_change_streak = acted.no_change_streak
         done = reason is not None
-        agent.note_outcome(action, bool(outcome.executed and outcome.grasp_success), changed)
-        if done:
-            agent.forget_outcomes()  # a new scene follows
-        terminal = agent.no_future(done, changed, outcome.grasp_success)  # as the trainer
-        t0 = time.perf_counter()
-        nv, next_action, _ = agent.bootstrap(nxt.color, nxt.height, terminal)
-        label = float(agent.labels([r], [nv], [terminal])[0])
-        t_net += time.perf_counter() - t0
         log = {"primitive": action.primitive, "row": int(action.row), "col": int(action.col),
                "rotation": int(action.rotation), "q_value": float(action.q_value),
                "explored": sel.explored, "executed": bool(outcome.executed), "reward": r,

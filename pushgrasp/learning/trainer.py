@@ -56,7 +56,7 @@ import numpy as np
 import torch
 
 from pushgrasp.atomic import atomic_file
-from pushgrasp.learning.agent import Agent, reward
+from pushgrasp.learning.agent import Agent, Selection, reward
 from pushgrasp.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from pushgrasp.learning.config import LearningConfig
 from pushgrasp.learning.policy_file import is_policy_file, load_policy, shipped_or_path
@@ -110,6 +110,47 @@ def act(workcell: Any, action: Any, state: Any, change_fn: Callable[[Any, Any, A
     if reason is None and streak >= cfg.trainer.no_change_reset:
         reason = NO_CHANGE
     return Acted(outcome, nxt, changed, r, streak, reason, t_perc)
+
+
+@dataclass
+class Stepped:
+    """One step up to the update (:func:`take_step`): the selection, what its action did, and
+    the new transition's label (eq. 34) with the bootstrap's argmax and online maps of s'."""
+
+    selection: Selection
+    acted: Acted
+    terminal: bool  # the label has no future term (agent.no_future; replay's ``done``)
+    label: float
+    next_action: np.ndarray | None  # future_value=double: the online argmax at s'
+    next_maps: dict[str, torch.Tensor] | None  # future_value=double: the online maps of s'
+    seconds_select: float
+    seconds_label: float
+
+
+def take_step(agent: Agent, workcell: Any, state: Any, iteration: int,
+              rng: np.random.Generator, change_fn: Callable[[Any, Any, Any], bool],
+              change_cfg: ChangeConfig, cfg: LearningConfig, no_change_streak: int,
+              maps: dict[str, torch.Tensor] | None = None, greedy: Any = None) -> Stepped:
+    """Select a_t at s_t (eq. 40, epsilon-greedy; ``maps``/``greedy`` as ``Agent.select``),
+    execute and judge it (:func:`act`), tell the selection rules how it went (and forget them
+    when the scene is reset), and label the transition (eq. 34): the step the trainer's
+    iteration and the Ape-X actors share."""
+    t0 = time.perf_counter()
+    sel = agent.select(state.color, state.height, iteration, rng, maps=maps, greedy=greedy)
+    t_select = time.perf_counter() - t0
+    action = sel.action
+    acted = act(workcell, action, state, change_fn, change_cfg, cfg, no_change_streak)
+    outcome, nxt, changed = acted.outcome, acted.next_state, acted.changed
+    done = acted.reset_reason is not None
+    agent.note_outcome(action, bool(outcome.executed and outcome.grasp_success), changed)
+    if done:
+        agent.forget_outcomes()  # a new scene follows
+    t0 = time.perf_counter()
+    terminal = agent.no_future(done, changed, outcome.grasp_success)
+    nv, next_action, next_maps = agent.bootstrap(nxt.color, nxt.height, terminal)
+    label = float(agent.labels([acted.reward], [nv], [terminal])[0])
+    return Stepped(sel, acted, terminal, label, next_action, next_maps, t_select,
+                   time.perf_counter() - t0)
 
 
 class RunLog:
@@ -314,30 +355,19 @@ class Trainer:
         """Run one iteration from heightmaps ``state``; returns (log row, next state)."""
         t_start = time.perf_counter()
         agent, wc, it = self.agent, self.workcell, self.iteration
-        t0 = time.perf_counter()
-        sel = agent.select(state.color, state.height, it, self.rng, maps=self._maps,
-                           greedy=self._greedy)
-        self._maps = self._greedy = None
-        t_select = time.perf_counter() - t0
-        action = sel.action
-        acted = act(wc, action, state, self.change_fn, self.change_cfg, self.cfg,
-                    self.no_change_streak)
+        step = take_step(agent, wc, state, it, self.rng, self.change_fn, self.change_cfg,
+                         self.cfg, self.no_change_streak, maps=self._maps, greedy=self._greedy)
+        sel, acted, terminal, label = step.selection, step.acted, step.terminal, step.label
+        action, next_action, t_select = sel.action, step.next_action, step.seconds_select
         outcome, nxt, changed, r = acted.outcome, acted.next_state, acted.changed, acted.reward
         t_perc, reason = acted.seconds_perception, acted.reset_reason
         self.no_change_streak = acted.no_change_streak
-        done = reason is not None
-        agent.note_outcome(action, bool(outcome.executed and outcome.grasp_success), changed)
-        if done:
-            agent.forget_outcomes()  # a new scene follows
-
-        t0 = time.perf_counter()
         # with double DQN labels the online maps of s' serve the next selection too (made
         # before this update)
-        # replay's ``done`` marks a label without a future term (agent.no_future)
-        terminal = agent.no_future(done, changed, outcome.grasp_success)
-        nv, next_action, self._maps = agent.bootstrap(nxt.color, nxt.height, terminal)
+        self._maps = step.next_maps
         self._greedy = agent.action_at(next_action, self._maps)  # the next greedy action
-        label = float(agent.labels([r], [nv], [terminal])[0])
+
+        t0 = time.perf_counter()
         new = self.replay.add(state.color, state.height, action.primitive, action.rotation,
                               action.row, action.col, r, nxt.color, nxt.height, terminal, label,
                               agent.target_version, next_action=next_action)
@@ -347,7 +377,7 @@ class Trainer:
         w = np.concatenate([[1.0], weights])
         labels = np.concatenate([[label], self._labels_for(replayed)]) if replayed.size else \
             np.array([label])
-        t_label = time.perf_counter() - t0
+        t_label = step.seconds_label + time.perf_counter() - t0
         t0 = time.perf_counter()
         b = self.replay.get(idx)
         b.color[0], b.height[0] = state.color, state.height  # the exact, unquantised state
@@ -385,10 +415,6 @@ class Trainer:
         self._stop = True
         print("[train] Ctrl-C: finishing this iteration, then writing a checkpoint "
               "(Ctrl-C again to abort without one)", flush=True)
-
-    def request_stop(self) -> None:
-        """Stop after the current iteration, as Ctrl-C does."""
-        self._stop = True
 
     @property
     def log_path(self) -> str:
