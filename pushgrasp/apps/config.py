@@ -175,11 +175,11 @@ class EvalAppConfig:
     # restored at every run's start (apps.policy.OnlineLearningPolicy); false: a frozen policy
     learn_online: bool = True
     online_learning_rate: float = 1.0e-4  # VPG's (and the paper's) training rate
-    # the selection rule agent.edge_first_pixels / edge_first_bonus (learning.agent.Agent.
+    # the selection rule agent.edge_first_pixels / edge_first_bonus (learning.selection.
     # edge_first) for this evaluation; null: the checkpoint's own setting
     edge_first_pixels: int | None = None
     edge_first_bonus: float | None = None
-    # agent.no_change_skip_pixels (learning.agent.Agent.no_change_masks); null: the checkpoint's
+    # agent.no_change_skip_pixels (learning.selection.no_repeat); null: the checkpoint's
     no_change_skip_pixels: int | None = None
     qmap_pngs: int = 2  # Q-map heatmaps saved per scenario (first actions of the first run)
     video: bool = False  # MP4 of the first run of each scenario

@@ -102,7 +102,7 @@ class Selection:
     action: Action
     explored: bool
     epsilon: float
-    maps: dict[str, np.ndarray]  # primitive -> (36, H, W) float32
+    maps: dict[str, np.ndarray]  # primitive -> (k, H, W) float32, k = model.num_rotations
 
 
 @dataclass
@@ -210,7 +210,8 @@ class Agent:
     @torch.no_grad()
     def q_maps(self, color: np.ndarray, height: np.ndarray, network: str = "online"
                ) -> dict[str, torch.Tensor]:
-        """Q maps (36, H, W) per primitive of one heightmap, from the online or target net."""
+        """Q maps (k, H, W) per primitive of one heightmap (k = ``model.num_rotations``), from the
+        online or target net."""
         net = self.online if network == "online" else self.target
         was_training = net.training
         net.eval()
