@@ -432,3 +432,26 @@ def test_run_episode_gives_the_agent_the_factorys_rules_over_this_workcell():
     (rules,) = policy.rules
     assert [type(r) for r in rules] == [LandingCheck, NoRepeat]
     assert rules[0].source == cell.landing_check and rules[0].num_rotations == 16
+
+
+def test_evaluating_the_shipped_policy_with_another_rotation_count_is_refused(tmp_path):
+    """pushgrasp-eval model_from_checkpoint=false model.num_rotations=16: the shipped policy
+    (36 rotations) is refused before any run, in one line naming both counts."""
+    import pytest
+    from hydra import compose, initialize_config_module
+
+    from pushgrasp.apps.config import CONFIG_MODULE, register
+    from pushgrasp.apps.eval import run_eval
+    from pushgrasp.learning.checkpoint import CheckpointError
+
+    register()
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("eval", overrides=[
+            "model=compact", "model.num_rotations=16", "model_from_checkpoint=false",
+            "scenarios=[challenging/00]", "runs=1", "progress=false",
+            f"output_dir={tmp_path}"])
+        with pytest.raises(CheckpointError) as err:
+            run_eval(cfg, str(tmp_path))
+    msg = str(err.value)
+    assert "\n" not in msg and "num_rotations=36, not 16" in msg
+    assert not (tmp_path / "episodes.jsonl").exists()
