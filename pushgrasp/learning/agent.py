@@ -239,7 +239,8 @@ class Agent:
         return best_of(self.candidates(maps, height))
 
     def set_rules(self, rules: Sequence[SelectionRule]) -> None:
-        """Select with ``rules`` (``learning.selection.selection_rules``), fresh memories."""
+        """Select with ``rules`` (``learning.selection.selection_rules``) from now on: rules are
+        built from an agent config once, so an agent given another ``cfg`` takes new ones here."""
         self.rules = list(rules)
 
     def note_outcome(self, action: Action, grasp_success: bool,
