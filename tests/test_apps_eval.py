@@ -200,7 +200,7 @@ def test_online_policy_learns_a_failed_grasp_down_and_restores_the_trained_weigh
     a = d.action
     q_before = float(agent.q_maps(hm.color, hm.height)["grasp"][a.rotation, a.row, a.col])
     maps = {p: m for p, m in agent.q_maps(hm.color, hm.height).items()}
-    best = agent.greedy(maps, agent.action_masks(hm.height))
+    best = agent.argmax(maps, hm.height)
     with torch.no_grad():  # the oracle: the frozen trained net at the online argmax of s' = s
         x = agent.inputs(hm.color, hm.height)
         v = float(trained.net(best.primitive).q_at(x, torch.tensor([best.rotation]),
@@ -274,18 +274,19 @@ def test_online_policy_tells_the_selection_rules_how_an_action_went_and_forgets_
 
     hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
     policy = _online_policy(edge_first_pixels=3, no_change_skip_pixels=2)
+    no_repeat, edge = policy.agent.rules
     a = policy(hm).action
-    policy.agent._edge_chosen = a  # as if the rule had chosen it over the greedy grasp
+    edge.chosen = a  # as if the rule had chosen it over the greedy grasp
     policy.note_outcome(a, True, False, False)
-    assert policy.agent.edge_skip == [(a.row, a.col)]
-    assert policy.agent.no_change_skip == [(a.primitive, a.rotation, a.row, a.col)]
+    assert edge.skip == [(a.row, a.col)]
+    assert no_repeat.failed == [(a.primitive, a.rotation, a.row, a.col)]
     b = policy(hm).action
     assert (b.primitive, b.rotation, b.row, b.col) != (a.primitive, a.rotation, a.row, a.col)
     policy.reset()
-    assert policy.agent.edge_skip == [] and policy.agent.no_change_skip == []
-    policy.agent.edge_skip = [(1, 1)]
+    assert edge.skip == [] and no_repeat.failed == []
+    edge.skip = [(1, 1)]
     policy.note_outcome(a, True, True, True)
-    assert policy.agent.edge_skip == []
+    assert edge.skip == []
 
 
 def test_frozen_policy_tells_the_selection_rules_and_forgets_at_each_run():
@@ -297,13 +298,14 @@ def test_frozen_policy_tells_the_selection_rules_and_forgets_at_each_run():
 
     hm = SyntheticWorkcell(size=64, n_objects=3, seed=0, block_half=4).observe()
     policy = GreedyPolicy(_online_policy(no_change_skip_pixels=2).agent)
+    (no_repeat,) = policy.agent.rules
     a = policy(hm).action
     policy.note_outcome(a, True, False, False)
-    assert policy.agent.no_change_skip == [(a.primitive, a.rotation, a.row, a.col)]
+    assert no_repeat.failed == [(a.primitive, a.rotation, a.row, a.col)]
     b = policy(hm).action
     assert (b.primitive, b.rotation, b.row, b.col) != (a.primitive, a.rotation, a.row, a.col)
     policy.reset()
-    assert policy.agent.no_change_skip == []
+    assert no_repeat.failed == []
     c = policy(hm).action
     assert (c.primitive, c.rotation, c.row, c.col) == (a.primitive, a.rotation, a.row, a.col)
 
@@ -333,3 +335,123 @@ def test_run_episode_reports_each_action_to_the_policy_before_it_learns():
                           max_actions=10)
     assert len(rows) == 3  # the third consecutive failure ends the run
     assert calls == [("note", 1, rows[0]["executed"], False, False), ("learn",)] * 2
+
+
+def _jaw_yaws(monkeypatch):
+    """Record, per executed action, its rotation index and the yaw (deg, mod 180) of the line
+    from the left to the right RG2 finger in the simulation each time the gripper closes: the
+    jaw's executed closing direction, read from MuJoCo's bodies (not from the workcell's maths)."""
+    import math
+
+    from pushgrasp.hal.sim.devices import SimGripper
+    from pushgrasp.hal.sim.model import FINGER_BODIES
+    from pushgrasp.workcell import Workcell
+
+    closes, executed = [], []
+    real_close, real_execute = SimGripper.close, Workcell.execute
+
+    def close(self, force=None):
+        w = self._world
+        w.sync()
+        left, right = (w.data.xpos[w.model.body(name).id] for name in FINGER_BODIES)
+        closes.append(math.degrees(math.atan2(right[1] - left[1], right[0] - left[0])) % 180)
+        return real_close(self, force)
+
+    def execute(self, action, heightmaps):
+        del closes[:]
+        out = real_execute(self, action, heightmaps)
+        if action.primitive == "grasp" and out.executed and closes:
+            executed.append((action.rotation, action.num_rotations, list(closes)))
+        return out
+
+    monkeypatch.setattr(SimGripper, "close", close)
+    monkeypatch.setattr(Workcell, "execute", execute)
+    return executed
+
+
+def test_a_16_rotation_model_grasps_at_r_times_22_5_degrees_in_training_and_evaluation(
+        tmp_path, monkeypatch):
+    """model.num_rotations=16 (VPG's count): the jaw of rotation r closes along r x 22.5 degrees
+    (mod 180, a parallel jaw), in training and in the evaluation of the trained checkpoint."""
+    from hydra import compose, initialize_config_module
+
+    from pushgrasp.apps.config import CONFIG_MODULE, register
+    from pushgrasp.apps.eval import run_eval
+    from pushgrasp.apps.train import run_train
+
+    register()
+    grasps = _jaw_yaws(monkeypatch)
+    model = ["model=light", "model.light_channels=[8,16,16]", "model.head_channels=8",
+             "model.trunk_stride=8", "model.device=cpu", "model.num_rotations=16"]
+    train_dir, eval_dir = str(tmp_path / "train"), str(tmp_path / "eval")
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        # every action a grasp at a random rotation, pixel and (so most grasps close) place
+        run_train(compose("train", overrides=[
+            *model, "ablation=grasp_only", "agent.exploration=uniform", "agent.epsilon_start=1",
+            "agent.epsilon_end=1", "iterations=6", f"run_dir={train_dir}", "progress=false",
+            "replay.capacity=16"]))
+        trained = list(grasps)
+        del grasps[:]
+        run_eval(compose("eval", overrides=[
+            f"checkpoint={train_dir}", "scenarios=[challenging/00]", "runs=1", "max_actions=3",
+            "qmap_pngs=0", "learn_online=false", f"output_dir={eval_dir}", "progress=false"]),
+            eval_dir)
+    for name, seen in (("training", trained), ("evaluation", grasps)):
+        assert seen, f"no executed grasp closed the gripper in {name}"
+        for rotation, k, yaws in seen:
+            assert k == 16
+            want = rotation * 22.5 % 180
+            for yaw in yaws:  # the jaw line: theta or theta + 180 degrees
+                assert min(abs(yaw - want), 180 - abs(yaw - want)) < 1.0, (name, rotation, yaw)
+    assert any(r % 8 for r, _, _ in trained)  # a rotation whose 10-degree reading differs
+
+
+def test_run_episode_gives_the_agent_the_factorys_rules_over_this_workcell():
+    """Each run builds the agent's selection rules by learning.selection.selection_rules from
+    the agent's config (as the evaluation set it) and the workcell's landing check."""
+    from pushgrasp.learning.config import AgentConfig, ModelConfig
+    from pushgrasp.learning.selection.landing import LandingCheck
+    from pushgrasp.learning.selection.no_repeat import NoRepeat
+
+    class LandingCell(ScriptedCell):
+        def landing_check(self, height, num_rotations=36):
+            return None
+
+    class Policy:
+        def __init__(self):
+            self.rules = []
+            self.agent = SimpleNamespace(
+                cfg=AgentConfig(no_change_skip_pixels=2), model_cfg=ModelConfig(num_rotations=16),
+                set_view=lambda size, margin: None, set_rules=self.rules.append)
+
+        def __call__(self, hm):
+            return grasp_policy(hm)
+
+    policy, cell = Policy(), LandingCell(1, [True])
+    run_episode(cell, policy, no_change, 0, 10, 5)
+    (rules,) = policy.rules
+    assert [type(r) for r in rules] == [LandingCheck, NoRepeat]
+    assert rules[0].source == cell.landing_check and rules[0].num_rotations == 16
+
+
+def test_evaluating_the_shipped_policy_with_another_rotation_count_is_refused(tmp_path):
+    """pushgrasp-eval model_from_checkpoint=false model.num_rotations=16: the shipped policy
+    (36 rotations) is refused before any run, in one line naming both counts."""
+    import pytest
+    from hydra import compose, initialize_config_module
+
+    from pushgrasp.apps.config import CONFIG_MODULE, register
+    from pushgrasp.apps.eval import run_eval
+    from pushgrasp.learning.checkpoint import CheckpointError
+
+    register()
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        cfg = compose("eval", overrides=[
+            "model=compact", "model.num_rotations=16", "model_from_checkpoint=false",
+            "scenarios=[challenging/00]", "runs=1", "progress=false",
+            f"output_dir={tmp_path}"])
+        with pytest.raises(CheckpointError) as err:
+            run_eval(cfg, str(tmp_path))
+    msg = str(err.value)
+    assert "\n" not in msg and "num_rotations=36, not 16" in msg
+    assert not (tmp_path / "episodes.jsonl").exists()

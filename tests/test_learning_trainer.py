@@ -122,7 +122,8 @@ def test_training_tells_the_selection_rules_each_outcome_and_forgets_at_a_reset(
                 d = min((a["rotation"] - b["rotation"]) % 36, (b["rotation"] - a["rotation"]) % 36)
                 near = max(abs(a["row"] - b["row"]), abs(a["col"] - b["col"])) <= 2
                 assert not (a["primitive"] == b["primitive"] and d <= 1 and near), (a, b)
-    assert [(p, r, i, j) for p, r, i, j in t.agent.no_change_skip] == [
+    (no_repeat,) = t.agent.rules
+    assert [(p, r, i, j) for p, r, i, j in no_repeat.failed] == [
         (r["primitive"], r["rotation"], r["row"], r["col"]) for r in log if r["scene"] == 2]
 
 
@@ -426,7 +427,7 @@ def test_bootstrap_on_reset_bootstraps_and_the_next_selection_sees_the_new_scene
 class EvenColumnsWorkcell(SyntheticWorkcell):
     """A workcell whose landing check accepts grasps on even columns only."""
 
-    def landing_check(self, height):
+    def landing_check(self, height, num_rotations=36):
         self.checked = getattr(self, "checked", 0) + 1
         return lambda rotation, row, col: col % 2 == 0
 
@@ -440,7 +441,8 @@ def test_trainer_wires_the_landing_check_into_selection_and_the_labels_argmax(tm
     cfg.ablation.grasp_only = True  # every action a grasp
     wc = EvenColumnsWorkcell(size=SIZE, n_objects=3, seed=0, block_half=4, push_pixels=8)
     t = Trainer(cfg, wc)
-    assert t.agent.landing_check == wc.landing_check
+    (landing,) = t.agent.rules  # learning.selection.landing.LandingCheck
+    assert landing.source == wc.landing_check and landing.num_rotations == 36
     t.run()
     rows = read_log(t.log_path)
     grasps = [r for r in rows if r["primitive"] == "grasp" and not r["explored"]]
@@ -459,8 +461,8 @@ def test_the_next_selection_takes_the_bootstrap_argmax_and_chooses_the_same(tmp_
     class CountingWorkcell(EvenColumnsWorkcell):
         candidates = 0
 
-        def landing_check(self, height):
-            accepts = super().landing_check(height)
+        def landing_check(self, height, num_rotations=36):
+            accepts = super().landing_check(height, num_rotations)
 
             def check(rotation, row, col):
                 self.candidates += 1

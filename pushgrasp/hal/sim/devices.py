@@ -171,7 +171,7 @@ class SimArm(_SimDevice, Arm):
         Each call ends with a ``MotionEvent("arm", "execute", error)`` to the world's
         ``motion_listeners``.
 
-        ``stop_on_contact`` with ``arm.contact_stop_force > 0``: after each step the net contact
+        ``stop_on_contact`` with ``robot.contact_stop_force > 0``: after each step the net contact
         force on the gripper is read (``SimWorld.gripper_contact_force``); above the threshold
         the arm holds the joints it has reached, settles there and ``ContactStop`` is raised.
 
@@ -208,7 +208,7 @@ class SimArm(_SimDevice, Arm):
         qs = np.empty((n, 6))
         qpos = w.data.qpos
         a = w.cfg.arm
-        stop_force = float(a.contact_stop_force) if stop_on_contact else 0.0
+        stop_force = float(w.cfg.contact_stop_force) if stop_on_contact else 0.0
         contact = None
         for k in range(n):
             w.set_arm_target(q_d[k], qd_d[k], qdd_d[k])
@@ -254,7 +254,7 @@ class SimArm(_SimDevice, Arm):
         if contact is not None:
             raise ContactStop(f"stopped on contact {contact[0]:.3f} s into a {duration:.3f} s "
                               f"motion: {contact[1]:.1f} N on the gripper (threshold "
-                              f"robot.arm.contact_stop_force={stop_force:g} N)")
+                              f"robot.contact_stop_force={stop_force:g} N)")
 
     def _record(self, report: TrackingReport) -> None:
         self.last_tracking = report
