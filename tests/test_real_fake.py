@@ -13,9 +13,15 @@ import time
 import numpy as np
 import pytest
 
+from pushgrasp.hal.fake.plant import KinematicPlant
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real import urscript as us
-from pushgrasp.hal.real.fake_controller import FakeRG2, FakeURController, parse_program
+from pushgrasp.hal.real.fake_controller import (
+    DEFAULT_Q0,
+    FakeRG2,
+    FakeURController,
+    parse_program,
+)
 from pushgrasp.kinematics import dh
 
 pytestmark = pytest.mark.usefixtures("no_leaked_threads")
@@ -24,12 +30,12 @@ pytestmark = pytest.mark.usefixtures("no_leaked_threads")
 class Client:
     """RTDE state + URScript channel to a fake, for driving it by hand."""
 
-    def __init__(self, fake: FakeURController) -> None:
+    def __init__(self, fake: FakeURController, frequency: float = 500.0) -> None:
         self.fake = fake
         self.rtde = rtde.RTDEClient("127.0.0.1", fake.rtde_port)
         self.rtde.connect()
         self.rtde.setup_outputs(list(rtde.DEFAULT_OUTPUTS) + ["output_int_register_23",
-                                                              "output_double_register_5"], 500)
+                                                              "output_double_register_5"], frequency)
         self.rtde.start()
         self.script = us.ScriptChannel("127.0.0.1", fake.script_port)
         self.script.connect()
@@ -353,3 +359,72 @@ def test_rg2_model():
         g.step(0.002)
     assert g.width == pytest.approx(0.11)
     assert g.volts == pytest.approx(g.volts_open)
+
+
+class LaggingPlant(KinematicPlant):
+    """A plant that reaches only half of each commanded step: measured != commanded."""
+
+    def step(self, dt, q, qd, qdd):
+        self._q = self._q + 0.5 * (np.asarray(q) - self._q)
+        self._qd = np.asarray(qd, dtype=float) * 0.5
+        self.rg2.step(dt)
+
+
+def test_the_controller_reports_its_plant_not_its_command():
+    plant = LaggingPlant(DEFAULT_Q0)
+    with FakeURController(plant=plant) as fake:
+        c = Client(fake)
+        try:
+            q1 = fake.q + np.array([0.2, 0, 0, 0, 0, 0])
+            c.run([us.movej(q1, a=4.0, v=2.0), "sleep(0.1)"])
+            s = c.rtde.latest()
+            np.testing.assert_allclose(s["actual_q"], plant.q, atol=1e-12)
+            np.testing.assert_allclose(s["actual_TCP_pose"], us.pose_to_vector(dh.fk(plant.q)),
+                                       atol=1e-12)
+            # halfway each tick: after 50 ticks at rest the plant sits on the goal
+            np.testing.assert_allclose(plant.q, q1, atol=1e-9)
+            assert fake.rg2 is plant.rg2
+        finally:
+            c.close()
+    with pytest.raises(ValueError, match="rg2"):
+        FakeURController(plant=plant, rg2=FakeRG2())
+
+
+@pytest.mark.parametrize("bad", [{"rate": 0.0}, {"time_scale": 0.0},
+                                 {"time_scale": float("nan")}])
+def test_bad_rate_or_time_scale_is_one_clear_error(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        FakeURController(**bad)
+
+
+def test_time_scale_runs_the_clock_and_scripts_faster():
+    with FakeURController(time_scale=4.0, rate=125.0) as fake:
+        c = Client(fake, 125.0)
+        try:
+            s0 = c.rtde.wait_for_state(0)
+            w0 = time.monotonic()
+            c.run(["sleep(2.0)"])  # two controller seconds
+            wall = time.monotonic() - w0
+            s1 = c.rtde.latest()
+        finally:
+            c.close()
+    assert s1.timestamp - s0.timestamp >= 2.0
+    n = s1.seq - s0.seq
+    assert s1.timestamp - s0.timestamp == pytest.approx(n * 0.008, abs=1e-9)  # 125 Hz ticks
+    assert wall < 1.5  # 0.5 s at time_scale 4; a loaded machine may lag, never reach 2 s
+
+
+def test_contact_force_over_the_limit_is_a_protective_stop(client):
+    fake = client.fake
+    fake.force_limit = 100.0
+    z0 = float(dh.fk(fake.q)[2, 3])
+    fake.contact_surface_z = z0 + 0.001  # 20 N: below the limit
+    time.sleep(0.05)
+    assert fake.safety_mode == 1
+    fake.contact_surface_z = z0 + 0.01  # 200 N
+    deadline = time.monotonic() + 2.0
+    while fake.safety_mode != 3:
+        assert time.monotonic() < deadline, "no protective stop over the force limit"
+        time.sleep(0.01)
+    assert ("fault", "force_limit") in [(k, v) for _, k, v in fake.events]
+    assert fake.runtime_state == rtde.RUNTIME_PAUSED

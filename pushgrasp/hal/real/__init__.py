@@ -1,6 +1,6 @@
 """The real cell: a UR5 over RTDE + URScript, an OnRobot RG2 and a RealSense D435.
 
-``RealCell(RealConfig(...))`` bundles the devices; ``fake_controller.FakeURController`` is a
+``RealCell(RealConfig(...))`` bundles the devices; ``hal.fake.FakeURController`` is a
 loopback UR controller for trying all of it without a robot. ``pyrealsense2`` (the ``real``
 extra) is imported only when the camera connects.
 """

@@ -1,6 +1,6 @@
 """The fake controller's dashboard server (port 29999 on a real controller).
 
-Mixed into :class:`~pushgrasp.hal.real.fake_controller.FakeURController`; it answers with the
+Mixed into :class:`~pushgrasp.hal.fake.controller.FakeURController`; it answers with the
 reply strings of a UR e-Series dashboard server (:mod:`pushgrasp.hal.real.dashboard`) and changes
 the fake's state as the real one does:
 
@@ -11,10 +11,12 @@ the fake's state as the real one does:
   (``Failed to execute: play``) with nothing loaded, the robot not running or during a stop.
   ``stop`` stops any program; ``pause`` pauses a playing one.
 * ``unlock protective stop``: during a protective stop, refused with UR's "Cannot unlock ...
-  5s ..." reply until ``unlock_wait`` (UR: 5 s) of real time after the stop, then the
-  stop is released and the runtime state becomes stopped (the interrupted program is
-  dropped, not resumed). Outside a protective stop it answers "Protective stop releasing"
-  and changes nothing (choice: the controller's reply there is undocumented).
+  5s ..." reply until ``unlock_wait`` (UR: 5 s) of controller time after the stop (wall
+  time times the controller's ``time_scale``: the stepped clock falls behind on a starved
+  machine), then the stop is released and the runtime state becomes stopped (the
+  interrupted program is dropped, not resumed). Outside a protective stop it answers
+  "Protective stop releasing" and changes nothing (choice: the controller's reply there is
+  undocumented).
 * ``robotmode``, ``safetymode``, ``safetystatus``, ``programState``, ``running``,
   ``get loaded program``, ``PolyscopeVersion``, ``get robot model``, ``get serial number``,
   ``is in remote control`` (always true), ``close safety popup``, ``close popup``,
@@ -145,7 +147,7 @@ class FakeDashboardServer:
     def _unlock_protective_stop(self) -> str:
         if self.safety_mode != 3:
             return db.UNLOCKING
-        since = time.monotonic() - (self.protective_stop_wall or 0.0)
+        since = (time.monotonic() - (self.protective_stop_wall or 0.0)) * self.time_scale
         if since < self.unlock_wait:
             return db.UNLOCK_TOO_EARLY
         self.safety_mode = 1
