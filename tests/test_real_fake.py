@@ -34,8 +34,8 @@ class Client:
         self.fake = fake
         self.rtde = rtde.RTDEClient("127.0.0.1", fake.rtde_port)
         self.rtde.connect()
-        self.rtde.setup_outputs(list(rtde.DEFAULT_OUTPUTS) + ["output_int_register_23",
-                                                              "output_double_register_5"], frequency)
+        names = list(rtde.DEFAULT_OUTPUTS) + ["output_int_register_23", "output_double_register_5"]
+        self.rtde.setup_outputs(names, frequency)
         self.rtde.start()
         self.script = us.ScriptChannel("127.0.0.1", fake.script_port)
         self.script.connect()
