@@ -45,13 +45,21 @@ def scenario_name(scenario: ScenarioConfig) -> str:
 
 
 def build_world(cfg: DictConfig, seed: int) -> Any:
-    """The device bundle of ``cfg.robot``: a ``SimWorld`` or the real cell."""
+    """The device bundle of ``cfg.robot``: a ``SimWorld``, the digital twin or the real cell."""
     backend = robot_backend(cfg)
     robot = to_objects(cfg, "robot")["robot"]
     if backend == "sim":
         from pushgrasp.hal.sim import SimWorld
 
         return SimWorld(robot, seed=seed)
+    if backend == "twin":
+        from pushgrasp.hal.twin.cell import TwinCell
+
+        try:
+            return TwinCell(robot, seed=seed)
+        except OSError as exc:  # a port in use: the controller's one line names it
+            raise ValueError(f"robot=twin: {exc.strerror or exc} (robot.rtde_port, "
+                             "robot.script_port, robot.dashboard_port; 0: OS-chosen)") from None
     from pushgrasp.hal.real import RealCell
 
     return RealCell(robot)

@@ -34,6 +34,7 @@ from pushgrasp.control.config import PrimitiveConfig
 from pushgrasp.distributed.config import LearnerConfig, RayConfig
 from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.hal.twin.config import TwinConfig
 from pushgrasp.learning.config import (
     AblationConfig,
     AgentConfig,
@@ -47,7 +48,7 @@ from pushgrasp.workcell import WorkcellConfig
 CONFIG_MODULE = "pushgrasp.conf"
 CONFIG_PATH = "pkg://pushgrasp.conf"
 
-ROBOT_SCHEMAS: dict[str, type] = {"sim": SimConfig, "real": RealConfig}
+ROBOT_SCHEMAS: dict[str, type] = {"sim": SimConfig, "real": RealConfig, "twin": TwinConfig}
 
 
 SCENARIO_SHAPE_SETS = ("blocks", "novel", "heldout", "toys", "mixed")  # hal.sim.objects.SHAPE_SETS
@@ -271,7 +272,7 @@ def evaluation_settings_changed(cfg: DictConfig) -> dict[str, Any]:
 
 
 def robot_backend(cfg: DictConfig) -> str:
-    """``"sim"`` or ``"real"``: which robot schema the composed ``cfg.robot`` was merged into."""
+    """``"sim"``, ``"real"`` or ``"twin"``: which robot schema the composed ``cfg.robot`` was merged into."""
     typ = OmegaConf.get_type(cfg, "robot")
     for name, schema in ROBOT_SCHEMAS.items():
         if typ is schema:

@@ -225,6 +225,18 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
         th.start()
         self._threads = [t for t in self._threads if t.is_alive()] + [th]
 
+    @property
+    def lock(self) -> threading.RLock:
+        """Held through every tick: hold it to read or change the plant between ticks."""
+        return self._lock
+
+    def plant_changed(self) -> None:
+        """The plant was changed from outside (a scene rebuilt): drop any program and hold the
+        arm where it now is."""
+        with self._lock:
+            running = self._program is not None
+            self._halt(rtde.RUNTIME_STOPPED if running else self.runtime_state)
+
     # -- fault injection --------------------------------------------------------------------
 
     def drop_connections(self) -> None:

@@ -166,8 +166,8 @@ class ScriptInterpreter:
         if bit == 16 and value != old:  # tool output 0 drives the RG2 (high = close)
             self._rg2_command(0.0 if value else self.rg2.max_width)
 
-    def _rg2_command(self, width: float) -> None:
-        self.rg2.command(width)
+    def _rg2_command(self, width: float, force: float | None = None) -> None:
+        self.rg2.command(width, force)
         self.events.append((self.timestamp, "rg2", self.rg2.target))
 
     def _do_set_tool_digital_out(self, n, b) -> None:
@@ -210,7 +210,7 @@ class ScriptInterpreter:
                     popupmsg=True) -> Iterator[None]:
         if not 3.0 <= float(force) <= 40.0:
             raise ScriptError(f"rg_grip: force {force} N outside the RG2's 3-40 N")
-        self._rg2_command(float(width) / 1000.0)
+        self._rg2_command(float(width) / 1000.0, float(force))
         if blocking:
             yield  # the gripper starts moving on the next cycle
             while self.rg2.moving:

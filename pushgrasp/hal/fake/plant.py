@@ -29,8 +29,9 @@ class PlantGripper(Protocol):
     max_width: float
     target: float
 
-    def command(self, width: float) -> None:
-        """Move the fingers toward ``width`` metres (clipped to the stroke)."""
+    def command(self, width: float, force: float | None = None) -> None:
+        """Move the fingers toward ``width`` metres (clipped to the stroke), pressing with
+        ``force`` newtons where given (``rg_grip``), else the preset force."""
 
     @property
     def width(self) -> float:
@@ -86,7 +87,7 @@ class FakeRG2:
     volts_open: float = GripperConfig.volts_open
     commands: list[tuple[str, float]] = field(default_factory=list)
 
-    def command(self, width: float) -> None:
+    def command(self, width: float, force: float | None = None) -> None:
         self.target = float(np.clip(width, 0.0, self.max_width))
         self.commands.append(("width", self.target))
 

@@ -1,0 +1,102 @@
+"""``TwinCell``: the digital twin of the cell, built from a :class:`TwinConfig`.
+
+The composition of the fake controller (``hal.fake``), the MuJoCo cell (``hal.sim``) as its
+plant (:class:`~pushgrasp.hal.twin.plant.MujocoPlant`) and the real adapters (``hal.real``),
+which talk to it over loopback RTDE, URScript and the dashboard exactly as to a UR5 and never
+know it is a twin. The controller starts (binding its ports) when the cell is built; the adapters
+connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
+``.camera``, ``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
+side channel to its table), ``.controller`` and ``.world`` (for tests and faults).
+
+After a faulted action the workcell asks the scene to recover; the twin first brings the robot
+back as an operator would (:meth:`TwinCell.recover_robot`): the adapters reconnect if the
+connection broke, a protective stop is unlocked over the dashboard after UR's 5 s (the operator's
+confirmation asked on the terminal, or given by ``confirm_unlock``), and a program the controller
+still runs is stopped.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+
+from pushgrasp.hal.fake.controller import FakeURController
+from pushgrasp.hal.real import rtde
+from pushgrasp.hal.real.arm import UR5Arm, ask_operator
+from pushgrasp.hal.real.gripper import RG2Gripper
+from pushgrasp.hal.sim.world import SimWorld
+from pushgrasp.hal.twin.config import TwinConfig
+from pushgrasp.hal.twin.plant import MujocoPlant
+from pushgrasp.hal.twin.scene import TwinScene
+from pushgrasp.hal.twin.standin_camera import RenderStandInCamera
+
+log = logging.getLogger(__name__)
+
+
+class TwinCell:
+    """The MuJoCo cell behind a UR controller's protocols, driven by the real adapters."""
+
+    def __init__(self, cfg: TwinConfig | None = None, seed: int = 0) -> None:
+        self.cfg = cfg = cfg if cfg is not None else TwinConfig()
+        self.world = SimWorld(cfg.sim, seed=seed)
+        g = cfg.real.gripper
+        self.plant = MujocoPlant(self.world, cfg.controller_rate, g.volts_closed, g.volts_open)
+        self.controller = FakeURController(
+            rate=cfg.controller_rate, plant=self.plant, time_scale=cfg.time_scale,
+            rtde_port=cfg.rtde_port, script_port=cfg.script_port,
+            dashboard_port=cfg.dashboard_port)
+        self.controller.force_limit = float(cfg.force_limit)
+        self.controller.start()
+        c = self.controller
+        #: The adapters' config: the twin's loopback ports; waits that count controller time
+        #: (UR's 5 s after a protective stop) scaled to wall time.
+        self.real_cfg = replace(
+            cfg.real, host="127.0.0.1", rtde_port=c.rtde_port, script_port=c.script_port,
+            dashboard_port=c.dashboard_port,
+            rtde_frequency=min(float(cfg.real.rtde_frequency), float(cfg.controller_rate)),
+            protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale)
+        self.arm = UR5Arm(self.real_cfg)
+        self.gripper = RG2Gripper(self.real_cfg, connection=self.arm.connection)
+        self.camera = RenderStandInCamera(self.world.camera, c.lock)
+        self.workspace = self.world.workspace
+        self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
+
+    # -- devices ------------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        self.arm.connect()
+        self.gripper.connect()
+        self.camera.connect()
+
+    def disconnect(self) -> None:
+        self.camera.disconnect()
+        self.gripper.disconnect()
+        self.arm.disconnect()
+
+    def close(self) -> None:
+        """Disconnect the adapters and stop the controller (its threads and ports)."""
+        self.disconnect()
+        self.controller.close()
+
+    def __enter__(self) -> TwinCell:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- recovery -----------------------------------------------------------------------------
+
+    def recover_robot(self) -> None:
+        """What the operator does after a faulted action, through the robot's own interfaces
+        (see module docstring). Raises the adapters' errors if the robot cannot be brought
+        back."""
+        conn = self.arm.connection
+        if not conn.healthy:
+            log.warning("twin: reconnecting to the controller")
+            conn.reconnect()
+        confirm = (lambda question: True) if self.cfg.confirm_unlock else ask_operator
+        self.arm.recover_protective_stop(confirm=confirm)
+        state = conn.state()
+        if int(state["runtime_state"]) != rtde.RUNTIME_STOPPED:  # a program still runs
+            self.arm.stop()

@@ -1,0 +1,65 @@
+"""The twin's own side channel to its table: the simulation's scene, reached between ticks.
+
+On the real cell a person clears or arranges the table; on the twin :class:`TwinScene` does it,
+never through the robot's protocols. It offers the workcell exactly what a simulated scene offers
+(``reset``, ``place``, ``recover``, object counts, lift watches), each call made under the
+controller's lock so the physics thread never steps a half-built model. A rebuild (``reset``,
+``place``, ``recover``) puts the arm at the simulation's ``home_q`` with the fingers open, as a
+person leaves the cell; the controller then holds the arm there (no program runs across it).
+
+``recover`` (after a faulted action) first brings the robot back through its adapters, as an
+operator would: ``recover_robot`` (the twin's reconnect and dashboard unlock), then rebuilds the
+table.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+from pushgrasp.hal.fake.controller import FakeURController
+from pushgrasp.hal.twin.plant import MujocoPlant
+
+REBUILDS = ("reset", "place")
+
+
+class TwinScene:
+    """A ``hal.sim`` scene behind the twin controller's lock (see module docstring)."""
+
+    def __init__(self, scene: Any, controller: FakeURController, plant: MujocoPlant,
+                 recover_robot: Callable[[], None] | None = None) -> None:
+        self._scene = scene
+        self._controller = controller
+        self._plant = plant
+        self._recover_robot = recover_robot
+
+    def __getattr__(self, name: str) -> Any:
+        value = getattr(self._scene, name)
+        if not callable(value):
+            return value
+
+        @functools.wraps(value)
+        def locked(*args: Any, **kwargs: Any) -> Any:
+            with self._controller.lock:
+                out = value(*args, **kwargs)
+                if name in REBUILDS:
+                    self._rebuilt()
+                return out
+
+        return locked
+
+    def recover(self) -> str | None:
+        """Bring the robot back (``recover_robot``), then rebuild the table as it was last made;
+        returns the simulator fault recovered from, if any."""
+        if self._recover_robot is not None:
+            self._recover_robot()
+        with self._controller.lock:
+            fault = self._scene.recover()
+            self._rebuilt()
+        return fault
+
+    def _rebuilt(self) -> None:
+        self._plant.adopt()
+        self._plant.rg2.reopen_after_rebuild()
+        self._controller.plant_changed()
