@@ -272,7 +272,8 @@ def evaluation_settings_changed(cfg: DictConfig) -> dict[str, Any]:
 
 
 def robot_backend(cfg: DictConfig) -> str:
-    """``"sim"``, ``"real"`` or ``"twin"``: which robot schema the composed ``cfg.robot`` was merged into."""
+    """``"sim"``, ``"real"`` or ``"twin"``: which robot schema the composed ``cfg.robot`` was
+    merged into."""
     typ = OmegaConf.get_type(cfg, "robot")
     for name, schema in ROBOT_SCHEMAS.items():
         if typ is schema:
