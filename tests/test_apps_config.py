@@ -22,6 +22,7 @@ from pushgrasp.apps.config import (
 from pushgrasp.control.config import PrimitiveConfig
 from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.hal.twin.config import TwinConfig
 from pushgrasp.learning.config import AblationConfig, ModelConfig
 from pushgrasp.workcell import WorkcellConfig
 
@@ -69,9 +70,10 @@ def test_every_group_option_composes(hydra_ctx, app):
             extra = {"file": ["scenario.testcase=/tmp/case.txt"],
                      "vpg": ["scenario.testcase_dir=/tmp/cases"]}.get(option, [])
             cfg = _compose(app, [f"{group}={option}", *extra])
-            real = group == "robot" and option == "real"
-            assert isinstance(to_objects(cfg, "robot")["robot"], RealConfig if real else SimConfig)
-            assert robot_backend(cfg) == ("real" if real else "sim")
+            backend = option if group == "robot" else "sim"
+            schema = {"sim": SimConfig, "real": RealConfig, "twin": TwinConfig}[backend]
+            assert isinstance(to_objects(cfg, "robot")["robot"], schema)
+            assert robot_backend(cfg) == backend
             if app == "calibrate":
                 continue
             objs = to_objects(cfg, "model", "workcell", "perception", "primitives")
