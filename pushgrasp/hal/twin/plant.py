@@ -71,8 +71,7 @@ class MujocoRG2:
 
     @property
     def width(self) -> float:
-        w = self._world
-        return float(np.clip(w.data.qpos[w.finger_qpos].sum(), 0.0, self.max_width))
+        return self._world.finger_width
 
     @property
     def moving(self) -> bool:
@@ -134,7 +133,7 @@ class MujocoPlant:
         w = self.world
         if w.fatal_error is not None:
             return  # a fatal error stops the physics until the scene is rebuilt
-        q = np.asarray(q, dtype=float)
+        q = np.array(q, dtype=float)  # the world keeps the target arrays it is given
         qd, qdd = np.array(qd, dtype=float), np.array(qdd, dtype=float)
         n = self.substeps
         try:
