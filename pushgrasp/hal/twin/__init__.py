@@ -1,0 +1,1 @@
+"""``robot=twin``: the real adapters (``hal/real``) driving the MuJoCo cell (``hal/sim``)."""
