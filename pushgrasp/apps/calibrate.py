@@ -13,6 +13,10 @@ the camera pose as ``perception.calibration`` explains. It prints one residual p
 run's output directory, never the current directory) atomically: an existing file is replaced only
 by a complete new solution. It prints the file's path; a camera config reads it through
 ``robot.camera.pose_file=<path>``.
+Where the cell knows its camera's true pose (the simulation; the twin, whose calibration cell is
+``hal.twin.calibration.TwinCalibrationCell``: the board moved by the arm, the frames read through
+the RealSense SDK), the app also prints the solution's error against it (mm, degrees) and stores
+it in the pose file as ``error_vs_true_pose``.
 Poses where the board is not seen are skipped with a warning; with fewer than
 ``solver.min_poses`` usable poses the app stops with an error and writes nothing.
 """
@@ -35,12 +39,14 @@ from pushgrasp.perception.calibration import (
     CalibrationRun,
     calibrate,
     load_camera_pose,
+    pose_error,
     target_transform,
     write_camera_pose,
 )
 from pushgrasp.perception.config import CalibrationConfig
 
-__all__ = ["CalibrateAppConfig", "build_calibration_world", "run_calibration", "main"]
+__all__ = ["CalibrateAppConfig", "build_calibration_world", "run_calibration", "true_camera_pose",
+           "main"]
 
 POSE_FILE = "camera_pose.json"
 
@@ -139,14 +145,30 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
             move_joints(arm, np.asarray(motion.home_joints), motion)
     log("[calibrate] residuals |p_base - T_base_cam(s p_cam)|:")
     log(run.report())
-    path = write_camera_pose(output_path(cfg), run.result, intrinsics=cam.intrinsics, extra={
-        "robot": robot_backend(cfg), "n_planned": len(run.correspondences),
-        "n_skipped": sum(1 for c in run.correspondences if c.skipped)})
+    extra = {"robot": robot_backend(cfg), "n_planned": len(run.correspondences),
+             "n_skipped": sum(1 for c in run.correspondences if c.skipped)}
+    truth = true_camera_pose(world)
+    if truth is not None:
+        dist, angle = pose_error(run.result.T_base_cam, truth)
+        extra["error_vs_true_pose"] = {"translation_m": dist, "rotation_deg": angle}
+        log(f"[calibrate] error against the true camera pose: {dist * 1e3:.2f} mm, "
+            f"{angle:.3f} deg")
+    path = write_camera_pose(output_path(cfg), run.result, intrinsics=cam.intrinsics,
+                             extra=extra)
     with np.printoptions(precision=5, suppress=True):
         log(f"[calibrate] T_base_cam =\n{run.result.T_base_cam}\n[calibrate] depth_scale = "
             f"{run.result.depth_scale:.5f}\n[calibrate] wrote {os.path.abspath(path)} (use it with "
             f"robot.camera.pose_file={os.path.abspath(path)})")
     return run, path
+
+
+def true_camera_pose(world: Any) -> np.ndarray | None:
+    """The camera's true ``T_base_cam`` where the cell knows it (the simulation, the twin:
+    ``world.true_camera_pose`` or ``world.camera.true_pose``); None on a real cell."""
+    truth = getattr(world, "true_camera_pose", None)
+    if truth is None:
+        truth = getattr(getattr(world, "camera", None), "true_pose", None)
+    return None if truth is None else np.asarray(truth, dtype=float)
 
 
 def output_path(cfg: DictConfig) -> str:

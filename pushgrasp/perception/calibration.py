@@ -66,6 +66,7 @@ __all__ = [
     "calibrate",
     "write_camera_pose",
     "load_camera_pose",
+    "pose_error",
     "POSE_FILE_FORMAT",
 ]
 
@@ -467,6 +468,14 @@ def calibrate(
         cfg.solver,
     )
     return CalibrationRun(result=result, correspondences=corr)
+
+
+def pose_error(T_estimate: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
+    """(distance between the two origins in m, angle of the relative rotation in degrees)."""
+    Ta, Tb = np.asarray(T_estimate, dtype=float), np.asarray(T_true, dtype=float)
+    cos = (np.trace(Ta[:3, :3].T @ Tb[:3, :3]) - 1.0) / 2.0
+    return (float(np.linalg.norm(Ta[:3, 3] - Tb[:3, 3])),
+            float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))))
 
 
 # --------------------------------------------------------------------------------------------
