@@ -13,3 +13,7 @@ rtde_port: 0              # 0: OS-chosen loopback ports
 script_port: 0
 dashboard_port: 0
 confirm_unlock: false     # true: unlock protective stops without asking (only on the twin)
+real:
+  camera:
+    pose_file: ""         # "": the twin's true camera pose; or the file pushgrasp-calibrate wrote
+    warmup_frames: 1      # renders need no auto-exposure settling

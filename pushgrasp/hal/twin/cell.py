@@ -5,7 +5,7 @@ plant (:class:`~pushgrasp.hal.twin.plant.MujocoPlant`) and the real adapters (``
 which talk to it over loopback RTDE, URScript and the dashboard exactly as to a UR5 and never
 know it is a twin. The controller starts (binding its ports) when the cell is built; the adapters
 connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
-``.camera``, ``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
+``.camera`` (:class:`RealSenseCamera` over the twin's software_device), ``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
 side channel to its table), ``.controller`` and ``.world`` (for tests and faults).
 
 After a faulted action the workcell asks the scene to recover; the twin first brings the robot
@@ -23,12 +23,13 @@ from dataclasses import replace
 from pushgrasp.hal.fake.controller import FakeURController
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.arm import UR5Arm, ask_operator
+from pushgrasp.hal.real.camera import RealSenseCamera
 from pushgrasp.hal.real.gripper import RG2Gripper
 from pushgrasp.hal.sim.world import SimWorld
+from pushgrasp.hal.twin.camera import TwinCamera
 from pushgrasp.hal.twin.config import TwinConfig
 from pushgrasp.hal.twin.plant import MujocoPlant
 from pushgrasp.hal.twin.scene import TwinScene
-from pushgrasp.hal.twin.standin_camera import RenderStandInCamera
 
 log = logging.getLogger(__name__)
 
@@ -48,16 +49,24 @@ class TwinCell:
         self.controller.force_limit = float(cfg.force_limit)
         self.controller.start()
         c = self.controller
-        #: The adapters' config: the twin's loopback ports; waits that count controller time
-        #: (UR's 5 s after a protective stop) scaled to wall time.
+        #: The adapters' config: the twin's loopback ports; waits that count the twin's time
+        #: (UR's 5 s after a protective stop, the camera's frame timeout) scaled to wall time.
+        cam = cfg.real.camera
         self.real_cfg = replace(
             cfg.real, host="127.0.0.1", rtde_port=c.rtde_port, script_port=c.script_port,
             dashboard_port=c.dashboard_port,
             rtde_frequency=min(float(cfg.real.rtde_frequency), float(cfg.controller_rate)),
-            protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale)
+            protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale,
+            camera=replace(cam, timeout_ms=max(1, round(cam.timeout_ms / cfg.time_scale))))
         self.arm = UR5Arm(self.real_cfg)
         self.gripper = RG2Gripper(self.real_cfg, connection=self.arm.connection)
-        self.camera = RenderStandInCamera(self.world.camera, c.lock)
+        #: The D435: a RealSense software_device of MuJoCo renders stamped with the controller's
+        #: clock, read by the real adapter through the SDK; its pose is the calibrated one of
+        #: ``real.camera.pose_file``, or the twin's true pose where that is "".
+        self.twin_camera = TwinCamera(self.world.camera, clock=lambda: c.timestamp, lock=c.lock)
+        truth = None if cam.pose_file else self.world.camera.true_pose
+        self.camera = RealSenseCamera(self.real_cfg.camera, T_base_cam=truth,
+                                      frame_source=self.twin_camera)
         self.workspace = self.world.workspace
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
 
@@ -74,8 +83,10 @@ class TwinCell:
         self.arm.disconnect()
 
     def close(self) -> None:
-        """Disconnect the adapters and stop the controller (its threads and ports)."""
+        """Disconnect the adapters, close the camera device and stop the controller (its
+        threads and ports)."""
         self.disconnect()
+        self.twin_camera.close()
         self.controller.close()
 
     def __enter__(self) -> TwinCell:

@@ -15,6 +15,10 @@ adapters: so its config is the controller's own keys, ``sim`` (the cell: a
   does past its force limit (150 N is the e-Series default of the "normal" safety preset).
 - Ports 0: OS-chosen loopback ports (a fixed port in use is one line naming it). The adapters'
   ``real.host`` and ports are set to the twin's.
+- ``real.camera.pose_file`` "": the camera adapter reports the twin's true camera pose; point
+  it at the file ``pushgrasp-calibrate robot=twin`` wrote to use the calibrated one. Its
+  ``warmup_frames`` 1: the renders need no auto-exposure to settle (a D435's 30 do). Its
+  ``timeout_ms`` counts the twin's time, like UR's 5 s.
 - ``confirm_unlock`` false: the operator's confirmation for unlocking a protective stop is asked
   on the terminal, as on the real robot; true gives it by flag (only the twin accepts that).
 """
@@ -24,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from pushgrasp.hal.real.config import RealConfig
+from pushgrasp.hal.real.config import CameraConfig, RealConfig
 from pushgrasp.hal.sim.config import SimConfig
 from pushgrasp.hal.subconfig import as_subconfig
 
@@ -44,7 +48,8 @@ class TwinConfig:
     dashboard_port: int = 0
     confirm_unlock: bool = False  # true: unlock protective stops without asking (twin only)
     sim: SimConfig = field(default_factory=SimConfig)
-    real: RealConfig = field(default_factory=lambda: RealConfig(host="127.0.0.1"))
+    real: RealConfig = field(default_factory=lambda: RealConfig(
+        host="127.0.0.1", camera=CameraConfig(pose_file="", warmup_frames=1)))
 
     def __post_init__(self) -> None:
         validate(self)
