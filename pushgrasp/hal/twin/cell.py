@@ -3,10 +3,11 @@
 The composition of the fake controller (``hal.fake``), the MuJoCo cell (``hal.sim``) as its
 plant (:class:`~pushgrasp.hal.twin.plant.MujocoPlant`) and the real adapters (``hal.real``),
 which talk to it over loopback RTDE, URScript and the dashboard exactly as to a UR5 and never
-know it is a twin. The controller starts (binding its ports) when the cell is built; the adapters
-connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
-``.camera`` (:class:`RealSenseCamera` over the twin's software_device), ``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
-side channel to its table), ``.controller`` and ``.world`` (for tests and faults).
+know it is a twin. The controller starts (binding its ports) when the cell is built; the
+adapters connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
+``.camera`` (:class:`RealSenseCamera` over the twin's software_device), ``.workspace``,
+``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's side channel to its table),
+``.controller`` and ``.world`` (for tests and faults).
 
 After a faulted action the workcell asks the scene to recover; the twin first brings the robot
 back as an operator would (:meth:`TwinCell.recover_robot`): the adapters reconnect if the
