@@ -18,7 +18,9 @@ still runs is stopped.
 
 from __future__ import annotations
 
+import atexit
 import logging
+import weakref
 from dataclasses import replace
 
 from pushgrasp.hal.fake.controller import FakeURController
@@ -70,6 +72,8 @@ class TwinCell:
                                       frame_source=self.twin_camera)
         self.workspace = self.world.workspace
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
+        # an app that only disconnects still stops the physics thread before MuJoCo unloads
+        atexit.register(_close_at_exit, weakref.ref(self))
 
     # -- devices ------------------------------------------------------------------------------
 
@@ -112,3 +116,9 @@ class TwinCell:
         state = conn.state()
         if int(state["runtime_state"]) != rtde.RUNTIME_STOPPED:  # a program still runs
             self.arm.stop()
+
+
+def _close_at_exit(ref: weakref.ref) -> None:
+    cell = ref()
+    if cell is not None:
+        cell.close()
