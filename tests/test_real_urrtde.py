@@ -209,3 +209,47 @@ def test_dashboard_client_power_brakes_modes_and_protective_stop():
         late = run_client(unlock)
         assert late == {"result": "unlocked", "safety": "Safetystatus: NORMAL"}
         assert fake.safety_mode == 1
+
+
+def test_receive_io_and_dashboard_clients_against_the_twin():
+    """The digital twin (MuJoCo plant) as ur_rtde sees it: RTDEReceiveInterface reads MuJoCo's
+    arm, RTDEIOInterface's tool output closes MuJoCo's RG2 fingers, DashboardClient reads the
+    modes and powers the arm off and on."""
+    from pushgrasp.hal.twin.cell import TwinCell
+    from pushgrasp.hal.twin.config import TwinConfig
+
+    with TwinCell(TwinConfig(time_scale=4.0, **STANDARD_PORTS), seed=0) as cell:
+        out = run_client("""
+            import json, time
+            import dashboard_client, rtde_io, rtde_receive
+            r = rtde_receive.RTDEReceiveInterface("127.0.0.1", 500.0, [])
+            io = rtde_io.RTDEIOInterface("127.0.0.1")
+            ok = io.setToolDigitalOut(0, True)
+            time.sleep(0.5)
+            state = dict(q=r.getActualQ(), pose=r.getActualTCPPose(), ok=ok,
+                         tool_bits=r.getActualDigitalOutputBits())
+            io.disconnect()
+            r.disconnect()
+            d = dashboard_client.DashboardClient("127.0.0.1")
+            d.connect()
+            state["modes"] = [d.robotmode()]
+            d.powerOff()
+            state["modes"].append(d.robotmode())
+            d.powerOn()
+            d.brakeRelease()
+            state["modes"].append(d.robotmode())
+            state["safety"] = d.safetystatus()
+            d.disconnect()
+            print(json.dumps(state))
+        """)
+        with cell.controller.lock:
+            q_sim = cell.world.data.qpos[:6].copy()
+            T_sim = cell.world.arm.tcp_pose()
+            width = cell.world.finger_width
+    assert out["ok"]
+    np.testing.assert_allclose(out["q"], q_sim, atol=1e-4)  # the arm holds still: MuJoCo's
+    np.testing.assert_allclose(out["pose"], us.pose_to_vector(T_sim), atol=1e-4)
+    assert out["tool_bits"] >> 16 & 1  # tool output 0 high ...
+    assert width < 1e-3  # ... closed MuJoCo's fingers
+    assert out["modes"] == ["Robotmode: RUNNING", "Robotmode: POWER_OFF", "Robotmode: RUNNING"]
+    assert out["safety"] == "Safetystatus: NORMAL"
