@@ -32,8 +32,9 @@ controller's clock, state and faults:
   :class:`~pushgrasp.hal.real.config.GripperConfig`.
 * **Faults**: :meth:`drop_connections`, :meth:`protective_stop`, :meth:`emergency_stop`
   (cleared with :meth:`clear_stop`, the pendant), :meth:`inject_garbage`, :meth:`stall`
-  (silent stream and no replies, or an arm that stops moving), and :meth:`fault_during_motion`
-  to fire one of them a given time after the next motion program starts.
+  (silent stream and no replies, or an arm that stops moving), :meth:`refuse_programs`,
+  :meth:`restart` (a reboot: powered off, same ports), and :meth:`fault_during_motion` to fire
+  one of them a given time after the next motion program starts.
 
 It keeps every received program in ``scripts`` and a trace of measured joint positions (every
 tick) in ``trace`` for tests. Kinematics: ``pushgrasp.kinematics.dh.fk`` and ``ik.ik_nearest``.
@@ -165,6 +166,7 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
         self._dashboard_conns: list[ClientConnection] = []
         self._claimed_inputs: dict[str, ClientConnection] = {}
         self._qd_prev = np.zeros(6)
+        self._refusals: list[str] = []  # reasons to refuse the next programs (fault injection)
         self._stall_stream = False
         self._stall_motion = False
         self._pending_fault: tuple[str, float] | None = None
@@ -272,6 +274,31 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
             self.safety_mode = 1
             self.robot_mode = rtde.ROBOT_MODE_RUNNING
             self.runtime_state = rtde.RUNTIME_STOPPED
+
+    def refuse_programs(self, n: int = 1, reason: str = "refused by fault injection") -> None:
+        """Refuse the next ``n`` programs with a script error (``program refused: reason``)."""
+        with self._lock:
+            self._refusals = [str(reason)] * int(n)
+
+    def restart(self, powered: bool = False) -> None:
+        """A controller reboot: every connection closes, the program is gone, the clock starts
+        again from 0 and the arm comes up powered off with its brakes on (``powered``: running)
+        on the same ports; the plant stays where it is."""
+        log.info("fake controller: restarting")
+        ports = (self.rtde_port, self.script_port, self.dashboard_port)
+        self.close()
+        with self._lock:
+            self._halt(rtde.RUNTIME_STOPPED)
+            self._pending_fault, self._refusals = None, []
+            self._stall_stream = self._stall_motion = False
+            self.robot_mode = rtde.ROBOT_MODE_RUNNING if powered else rtde.ROBOT_MODE_POWER_OFF
+            self.safety_mode = 1
+            self.ticks, self.timestamp = 0, 0.0
+            self.digital_out = 0
+            self.speed_scaling = 1.0
+            self.events.append((0.0, "fault", "restart"))
+        self._requested_ports = ports
+        self.start()
 
     def stall(self, stream: bool = True, motion: bool = False) -> None:
         """``stream``: send no state and answer no request (a silent controller).

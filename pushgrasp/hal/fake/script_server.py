@@ -65,6 +65,9 @@ class ScriptServer:
                                    "and release the brakes first")
                 return
             self.scripts.append(text)
+            if self._refusals:
+                self._script_error(f"program refused: {self._refusals.pop(0)}")
+                return
             try:
                 programs = parse_program(text)
                 for name, statements in programs:  # "compile": every function must exist

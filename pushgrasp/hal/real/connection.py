@@ -258,6 +258,12 @@ class SharedConnectionDevice:
     def is_connected(self) -> bool:
         return self._holding and self.connection.healthy
 
+    @property
+    def holds_connection(self) -> bool:
+        """Whether this device holds its share of the connection (connected, even if the
+        connection broke since: ``connect()`` then reopens it)."""
+        return self._holding
+
     def _require(self) -> None:
         if not self._holding:
             raise NotConnected(f"{type(self).__name__} is not connected; call connect() or use "

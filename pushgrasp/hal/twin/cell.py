@@ -11,19 +11,22 @@ adapters connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:cl
 
 After a faulted action the workcell asks the scene to recover; the twin first brings the robot
 back as an operator would (:meth:`TwinCell.recover_robot`): the adapters reconnect if the
-connection broke, a protective stop is unlocked over the dashboard after UR's 5 s (the operator's
-confirmation asked on the terminal, or given by ``confirm_unlock``), and a program the controller
-still runs is stopped.
+connection broke, an arm powered off (a rebooted controller) is powered on and its brakes
+released over the dashboard, a protective stop is unlocked over the dashboard after UR's 5 s
+(the operator's confirmation asked on the terminal, or given by ``confirm_unlock``), and a
+program the controller still runs is stopped.
 """
 
 from __future__ import annotations
 
 import atexit
 import logging
+import time
 import weakref
 from dataclasses import replace
 
 from pushgrasp.hal.fake.controller import FakeURController
+from pushgrasp.hal.interfaces import HardwareTimeout
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.arm import UR5Arm, ask_operator
 from pushgrasp.hal.real.camera import RealSenseCamera
@@ -108,9 +111,24 @@ class TwinCell:
         (see module docstring). Raises the adapters' errors if the robot cannot be brought
         back."""
         conn = self.arm.connection
+        if not self.arm.holds_connection:
+            return  # the adapters are not connected: nothing to bring back
         if not conn.healthy:
             log.warning("twin: reconnecting to the controller")
             conn.reconnect()
+        if int(conn.state()["robot_mode"]) != rtde.ROBOT_MODE_RUNNING:  # after a reboot
+            log.warning("twin: powering the arm on and releasing its brakes (dashboard)")
+            with conn.dashboard() as dash:
+                dash.power_on()
+                dash.brake_release()
+            deadline = time.monotonic() + self.real_cfg.recovery_timeout
+            st = conn.state()
+            while int(st["robot_mode"]) != rtde.ROBOT_MODE_RUNNING:
+                if time.monotonic() > deadline:
+                    raise HardwareTimeout("twin: the arm did not come up running after power "
+                                          f"on and brake release within "
+                                          f"{self.real_cfg.recovery_timeout} s")
+                st = conn.next_state(st.seq)
         confirm = (lambda question: True) if self.cfg.confirm_unlock else ask_operator
         self.arm.recover_protective_stop(confirm=confirm)
         state = conn.state()

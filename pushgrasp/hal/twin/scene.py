@@ -8,8 +8,9 @@ controller's lock so the physics thread never steps a half-built model. A rebuil
 person leaves the cell; the controller then holds the arm there (no program runs across it).
 
 ``recover`` (after a faulted action) first brings the robot back through its adapters, as an
-operator would: ``recover_robot`` (the twin's reconnect and dashboard unlock), then rebuilds the
-table.
+operator would: ``recover_robot`` (the twin's reconnect, power-on and dashboard unlock), then
+rebuilds the table. ``reset`` and ``place`` do the same check first (a controller restarted
+between two runs is brought back before the next run starts).
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ class TwinScene:
 
         @functools.wraps(value)
         def locked(*args: Any, **kwargs: Any) -> Any:
+            if name in REBUILDS and self._recover_robot is not None:
+                self._recover_robot()  # whoever resets the table looks at the robot too
             with self._controller.lock:
                 out = value(*args, **kwargs)
                 if name in REBUILDS:
