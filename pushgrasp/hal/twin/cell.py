@@ -30,6 +30,7 @@ from pushgrasp.hal.interfaces import HardwareTimeout
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.arm import UR5Arm, ask_operator
 from pushgrasp.hal.real.camera import RealSenseCamera
+from pushgrasp.hal.real.connection import URConnection
 from pushgrasp.hal.real.gripper import RG2Gripper
 from pushgrasp.hal.sim.world import SimWorld
 from pushgrasp.hal.twin.camera import TwinCamera
@@ -116,7 +117,7 @@ class TwinCell:
         if not conn.healthy:
             log.warning("twin: reconnecting to the controller")
             conn.reconnect()
-        if int(conn.state()["robot_mode"]) != rtde.ROBOT_MODE_RUNNING:  # after a reboot
+        if int(_fresh_state(conn)["robot_mode"]) != rtde.ROBOT_MODE_RUNNING:  # a reboot
             log.warning("twin: powering the arm on and releasing its brakes (dashboard)")
             with conn.dashboard() as dash:
                 dash.power_on()
@@ -131,7 +132,7 @@ class TwinCell:
                 st = conn.next_state(st.seq)
         confirm = (lambda question: True) if self.cfg.confirm_unlock else ask_operator
         self.arm.recover_protective_stop(confirm=confirm)
-        state = conn.state()
+        state = _fresh_state(conn)
         if int(state["runtime_state"]) != rtde.RUNTIME_STOPPED:  # a program still runs
             self.arm.stop()
 
@@ -140,3 +141,12 @@ def _close_at_exit(ref: weakref.ref) -> None:
     cell = ref()
     if cell is not None:
         cell.close()
+
+
+def _fresh_state(conn: URConnection) -> rtde.State:
+    """The controller's state, waiting for the next package if the last is stale (the stream
+    pauses while the table is rebuilt under the controller's lock)."""
+    try:
+        return conn.state()
+    except HardwareTimeout:
+        return conn.next_state(conn.rtde.latest().seq)

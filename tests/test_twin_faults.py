@@ -1,0 +1,176 @@
+"""Faults injected on the twin in the middle of an episode of the evaluation loop
+(``apps.eval.run_episode`` over a ``Workcell`` of a ``TwinCell``, a one-cube test case, a
+scripted policy): the action is recorded as faulted with its reason, the arm is left at rest inside
+the safe box, every executed action has exactly one row, and the next run goes on.
+
+The oracle of "at rest inside the safe box" is MuJoCo's arm state checked with the adapters'
+own safety box; of "one row per action", the actions the workcell reported to its listeners.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from pushgrasp.apps.eval import Decision, run_episode
+from pushgrasp.control.config import PrimitiveConfig
+from pushgrasp.hal.interfaces import HardwareTimeout
+from pushgrasp.hal.real import rtde
+from pushgrasp.hal.real.config import CameraConfig, RealConfig
+from pushgrasp.hal.sim.objects import ObjectSpec
+from pushgrasp.hal.twin.cell import TwinCell
+from pushgrasp.hal.twin.config import TwinConfig
+from pushgrasp.workcell import Action, Workcell
+
+pytestmark = pytest.mark.usefixtures("no_leaked_threads")
+
+CUBE_XY = (-0.5, 0.0)
+CUBE = [ObjectSpec("cube", (0.9, 0.3, 0.2), (*CUBE_XY, 0.026))]
+
+
+class Episode:
+    """A twin, its workcell over the one-cube case, and the actions the workcell executed."""
+
+    def __init__(self, **twin) -> None:
+        real = RealConfig(host="127.0.0.1", camera=CameraConfig(pose_file="", warmup_frames=1,
+                                                                timeout_ms=1000))
+        self.cell = TwinCell(TwinConfig(time_scale=4.0, confirm_unlock=True, real=real, **twin),
+                             seed=0)
+        self.wc = Workcell.from_world(self.cell, PrimitiveConfig(), testcase=CUBE, n_objects=1)
+        self.executed: list[Action] = []
+        self.before_action: list = []  # callables run as the next action starts
+        self.wc.action_listeners.append(self._listen)
+        self.wc.connect()
+
+    def _listen(self, action, outcome) -> None:
+        if outcome is None:
+            while self.before_action:
+                self.before_action.pop(0)()
+        else:
+            self.executed.append(action)
+
+    def policy(self, primitive: str, xy=CUBE_XY):
+        row, col = self.wc.view.xy_to_pixel(*xy)
+        return lambda hm: Decision(Action(primitive, 0, row, col, 1.0), None, None)
+
+    def run(self, primitive: str = "grasp", xy=CUBE_XY, max_actions: int = 2) -> list[dict]:
+        self.wc.reset()
+        rows, _ = run_episode(self.wc, self.policy(primitive, xy), lambda a, b, e: True, 1, 10,
+                              max_actions)
+        return rows
+
+    def close(self) -> None:
+        self.wc.disconnect()
+        self.cell.close()
+
+
+@pytest.fixture
+def episode():
+    made = []
+
+    def make(**twin) -> Episode:
+        made.append(Episode(**twin))
+        return made[-1]
+
+    yield make
+    for e in made:
+        e.close()
+
+
+def assert_stopped_in_the_safe_box(cell: TwinCell) -> None:
+    deadline = time.monotonic() + 2.0
+    while np.abs(cell.world.data.qvel[:6]).max() > 0.01:
+        assert time.monotonic() < deadline, "the arm is still moving"
+        time.sleep(0.01)
+    with cell.controller.lock:
+        q = cell.world.data.qpos[:6].copy()
+    guard = cell.arm.connection.guard
+    guard.check_joints(q, "the arm after the fault")
+    guard.check_points(guard.tool_points_in_base(q), "the arm after the fault")
+    assert cell.controller.runtime_state == rtde.RUNTIME_STOPPED
+    assert cell.controller.safety_mode == 1 and guard.stopped is None
+
+
+def assert_one_row_per_action(rows: list[dict], executed: list[Action]) -> None:
+    assert [r["step"] for r in rows] == list(range(len(rows)))
+    assert [(r["primitive"], r["row"], r["col"]) for r in rows] == \
+        [(a.primitive, a.row, a.col) for a in executed]
+
+
+def assert_the_next_run_goes_on(e: Episode) -> None:
+    e.executed.clear()
+    rows = e.run("grasp")
+    assert_one_row_per_action(rows, e.executed)
+    assert rows[0]["fault"] is None and rows[0]["grasp_success"]
+    assert rows[-1]["reset"] == "empty workspace"
+
+
+def test_rtde_connection_dropped_during_a_grasp(episode):
+    e = episode()
+    e.before_action.append(lambda: e.cell.controller.fault_during_motion("drop", after=0.3))
+    rows = e.run("grasp")
+    assert_one_row_per_action(rows, e.executed)
+    assert len(rows) == 1 and rows[0]["reset"] == "fault"
+    fault = rows[0]["fault"]
+    assert fault.startswith("ConnectionLost") and "closed the connection" in fault
+    assert e.cell.arm.connection.healthy  # reconnected by the recovery
+    assert_stopped_in_the_safe_box(e.cell)
+    assert_the_next_run_goes_on(e)
+
+
+def test_protective_stop_during_a_push_is_unlocked_after_5_controller_seconds(episode):
+    e = episode(force_limit=5.0)  # pushing the cube takes ~13 N
+    rows = e.run("push", (CUBE_XY[0] - 0.06, CUBE_XY[1]))
+    assert_one_row_per_action(rows, e.executed)
+    assert len(rows) == 1 and rows[0]["reset"] == "fault"
+    assert rows[0]["fault"].startswith("ProtectiveStop")
+    c = e.cell.controller
+    kinds = [k for _, k, _ in c.events]
+    assert "force_limit" in [v for _, k, v in c.events if k == "fault"]
+    (since,) = [v for _, k, v in c.events if k == "unlock"]
+    assert since >= 5.0  # UR's rule, counted in controller seconds
+    assert since < 5.0 + 4 * 1.0  # and not much later (time_scale 4: 1 s wall is 4 s)
+    assert "unlock" in kinds
+    assert any(line.lower() == "unlock protective stop" for line in c.dashboard_log)
+    assert_stopped_in_the_safe_box(e.cell)
+    c.force_limit = 150.0
+    assert_the_next_run_goes_on(e)
+
+
+def test_a_refused_program_faults_the_action(episode):
+    e = episode()
+    e.before_action.append(lambda: e.cell.controller.refuse_programs(1, "test refusal"))
+    rows = e.run("grasp")
+    assert_one_row_per_action(rows, e.executed)
+    assert len(rows) == 1 and rows[0]["reset"] == "fault"
+    assert rows[0]["fault"].startswith("HardwareTimeout")
+    assert "program refused: test refusal" in e.cell.controller.errors
+    assert_stopped_in_the_safe_box(e.cell)
+    assert_the_next_run_goes_on(e)
+
+
+def test_controller_restarted_between_two_runs(episode):
+    e = episode()
+    rows = e.run("grasp", max_actions=1)
+    assert_one_row_per_action(rows, e.executed)
+    e.cell.controller.restart()  # powered off, every connection gone
+    assert e.cell.controller.robot_mode == rtde.ROBOT_MODE_POWER_OFF
+    assert_the_next_run_goes_on(e)  # the table reset brings the robot back first
+    log = [line.lower() for line in e.cell.controller.dashboard_log]
+    assert "power on" in log and "brake release" in log
+    assert_stopped_in_the_safe_box(e.cell)
+
+
+def test_camera_frames_stopping_2s_is_a_hardware_timeout_then_frames_resume(episode):
+    e = episode()
+    e.wc.reset()
+    e.cell.twin_camera.stop_frames(2.0)  # controller seconds; the adapter waits 1 s
+    with pytest.raises(HardwareTimeout, match="no frame"):
+        e.wc.observe()
+    deadline = time.monotonic() + 2.0
+    while e.cell.twin_camera.stopped:
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    assert_the_next_run_goes_on(e)
