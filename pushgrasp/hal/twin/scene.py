@@ -35,6 +35,11 @@ class TwinScene:
         self._plant = plant
         self._recover_robot = recover_robot
 
+    @property
+    def controller(self) -> FakeURController:
+        """The twin's controller, whose lock guards the scene (for fault injection)."""
+        return self._controller
+
     def __getattr__(self, name: str) -> Any:
         value = getattr(self._scene, name)
         if not callable(value):
