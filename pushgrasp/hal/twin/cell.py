@@ -30,6 +30,7 @@ from pushgrasp.hal.interfaces import HardwareTimeout
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.arm import UR5Arm, ask_operator
 from pushgrasp.hal.real.camera import RealSenseCamera
+from pushgrasp.hal.real.cell import RealCell
 from pushgrasp.hal.real.connection import URConnection
 from pushgrasp.hal.real.gripper import RG2Gripper
 from pushgrasp.hal.sim.world import SimWorld
@@ -65,15 +66,18 @@ class TwinCell:
             rtde_frequency=min(float(cfg.real.rtde_frequency), float(cfg.controller_rate)),
             protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale,
             camera=replace(cam, timeout_ms=max(1, round(cam.timeout_ms / cfg.time_scale))))
-        self.arm = UR5Arm(self.real_cfg)
-        self.gripper = RG2Gripper(self.real_cfg, connection=self.arm.connection)
-        #: The D435: a RealSense software_device of MuJoCo renders stamped with the controller's
-        #: clock, read by the real adapter through the SDK; its pose is the calibrated one of
-        #: ``real.camera.pose_file``, or the twin's true pose where that is "".
+        #: The real cell's devices on the twin's ports; its D435 is a RealSense software_device
+        #: of MuJoCo renders stamped with the controller's clock, read by the real adapter
+        #: through the SDK, its pose the calibrated one of ``real.camera.pose_file``, or the
+        #: twin's true pose where that is "".
+        self.devices = RealCell(self.real_cfg)
         self.twin_camera = TwinCamera(self.world.camera, clock=lambda: c.timestamp, lock=c.lock)
         truth = None if cam.pose_file else self.world.camera.true_pose
-        self.camera = RealSenseCamera(self.real_cfg.camera, T_base_cam=truth,
-                                      frame_source=self.twin_camera)
+        self.devices.camera = RealSenseCamera(self.real_cfg.camera, T_base_cam=truth,
+                                              frame_source=self.twin_camera)
+        self.arm: UR5Arm = self.devices.arm
+        self.gripper: RG2Gripper = self.devices.gripper
+        self.camera: RealSenseCamera = self.devices.camera
         self.workspace = self.world.workspace
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
         # an app that only disconnects still stops the physics thread before MuJoCo unloads
@@ -82,14 +86,10 @@ class TwinCell:
     # -- devices ------------------------------------------------------------------------------
 
     def connect(self) -> None:
-        self.arm.connect()
-        self.gripper.connect()
-        self.camera.connect()
+        self.devices.connect()
 
     def disconnect(self) -> None:
-        self.camera.disconnect()
-        self.gripper.disconnect()
-        self.arm.disconnect()
+        self.devices.disconnect()
 
     def close(self) -> None:
         """Disconnect the adapters, close the camera device and stop the controller (its
