@@ -146,18 +146,20 @@ def test_unknown_urscript_is_a_script_error_not_a_traceback(cell):
     np.testing.assert_allclose(cell.arm.joint_positions(), q0, atol=1e-4)  # nothing ran
 
 
-def test_time_scale_and_rate_drive_the_clock():
-    with TwinCell(TwinConfig(time_scale=4.0, controller_rate=125.0), seed=0) as c:
+@pytest.mark.parametrize("scale, rate, substeps", [(1.0, 500.0, 1), (4.0, 125.0, 4)])
+def test_time_scale_and_rate_drive_the_clock(scale, rate, substeps):
+    with TwinCell(TwinConfig(time_scale=scale, controller_rate=rate), seed=0) as c:
         s0 = c.arm.connection.state()
         w0 = time.monotonic()
         time.sleep(0.5)
         s1 = c.arm.connection.state()
         wall = time.monotonic() - w0
-    assert c.plant.substeps == 4  # 8 ms ticks of four 2 ms physics steps
-    ticks = round((s1.timestamp - s0.timestamp) / 0.008)
-    assert s1.timestamp - s0.timestamp == pytest.approx(ticks * 0.008, abs=1e-9)
-    assert s1.timestamp - s0.timestamp <= 4.0 * wall + 0.02  # never faster than 4x wall time
-    assert s1.timestamp - s0.timestamp > 1.0 * wall  # and faster than wall time
+    assert c.plant.substeps == substeps  # 2 ms physics steps per controller tick
+    elapsed = s1.timestamp - s0.timestamp
+    ticks = round(elapsed * rate)
+    assert elapsed == pytest.approx(ticks / rate, abs=1e-9)  # whole ticks of 1/rate
+    assert elapsed <= scale * wall + 0.02  # never faster than time_scale x wall time
+    assert elapsed > 0.5 * scale * wall  # and not far behind it (a loaded machine lags)
 
 
 def test_a_port_in_use_is_one_line_naming_it():
