@@ -92,7 +92,8 @@ def test_a_missing_option_lists_the_choices(in_tmp, monkeypatch, capsys):
     code, _, err = run_entry(monkeypatch, capsys, calibrate.main, "robot=nope",
                              f"hydra.run.dir={in_tmp / 'run'}")
     assert code == 2
-    assert err.strip() == "pushgrasp-calibrate: robot=nope: no such option; choose one of real, sim"
+    assert err.strip() == ("pushgrasp-calibrate: robot=nope: no such option; choose one of "
+                           "real, sim, twin")
 
 
 def test_help_spells_scenarios_as_they_are_chosen(in_tmp, monkeypatch, capsys):

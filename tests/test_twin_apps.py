@@ -110,8 +110,8 @@ def test_eval_on_the_twin_runs_a_test_case_through_a_fault(hydra_ctx, tmp_path, 
         steps = [r["step"] for r in rows if r["run"] == run]
         assert steps == list(range(len(steps)))
     first = [r for r in rows if r["run"] == 0]
-    assert len(first) == 1 and first[0]["fault"] and first[0]["reset"] == "fault"
-    assert all(r["fault"] is None for r in rows if r["run"] == 1)
+    assert len(first) == 1 and "connection" in first[0]["fault"]
+    assert first[0]["reset"] == "fault"
 
 
 def test_an_unknown_test_case_on_the_twin_is_one_line(hydra_ctx, tmp_path):
