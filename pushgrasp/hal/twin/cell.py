@@ -5,7 +5,9 @@ plant (:class:`~pushgrasp.hal.twin.plant.MujocoPlant`) and the real adapters (``
 which talk to it over loopback RTDE, URScript and the dashboard exactly as to a UR5 and never
 know it is a twin. The controller starts (binding its ports) when the cell is built; the adapters
 connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
-``.camera``, ``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
+``.camera`` (:class:`RealSenseCamera` reading the twin's D435, a software_device fed by MuJoCo
+renders: :class:`~pushgrasp.hal.twin.camera.TwinCamera`, stamped with the controller's clock),
+``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
 side channel to its table), ``.controller`` and ``.world`` (for tests and faults).
 
 After a faulted action the workcell asks the scene to recover; the twin first brings the robot
@@ -18,17 +20,20 @@ still runs is stopped.
 from __future__ import annotations
 
 import logging
+import os
 from dataclasses import replace
 
 from pushgrasp.hal.fake.controller import FakeURController
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.arm import UR5Arm, ask_operator
+from pushgrasp.hal.real.camera import RealSenseCamera
 from pushgrasp.hal.real.gripper import RG2Gripper
+from pushgrasp.hal.sim.model import SpecHook
 from pushgrasp.hal.sim.world import SimWorld
+from pushgrasp.hal.twin.camera import TwinCamera
 from pushgrasp.hal.twin.config import TwinConfig
 from pushgrasp.hal.twin.plant import MujocoPlant
 from pushgrasp.hal.twin.scene import TwinScene
-from pushgrasp.hal.twin.standin_camera import RenderStandInCamera
 
 log = logging.getLogger(__name__)
 
@@ -36,9 +41,10 @@ log = logging.getLogger(__name__)
 class TwinCell:
     """The MuJoCo cell behind a UR controller's protocols, driven by the real adapters."""
 
-    def __init__(self, cfg: TwinConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, cfg: TwinConfig | None = None, seed: int = 0,
+                 spec_hook: SpecHook | None = None) -> None:
         self.cfg = cfg = cfg if cfg is not None else TwinConfig()
-        self.world = SimWorld(cfg.sim, seed=seed)
+        self.world = SimWorld(cfg.sim, seed=seed, spec_hook=spec_hook)
         g = cfg.real.gripper
         self.plant = MujocoPlant(self.world, cfg.controller_rate, g.volts_closed, g.volts_open)
         self.controller = FakeURController(
@@ -57,9 +63,28 @@ class TwinCell:
             protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale)
         self.arm = UR5Arm(self.real_cfg)
         self.gripper = RG2Gripper(self.real_cfg, connection=self.arm.connection)
-        self.camera = RenderStandInCamera(self.world.camera, c.lock)
+        self.twin_camera = TwinCamera(self.world.camera, clock=lambda: c.timestamp, lock=c.lock)
+        self.camera = self._sdk_camera()
         self.workspace = self.world.workspace
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
+
+    def _sdk_camera(self) -> RealSenseCamera:
+        """``RealSenseCamera`` on the twin's D435. Its pose comes from
+        ``robot.real.camera.pose_file`` when that file exists (written by
+        ``pushgrasp-calibrate robot=twin``), as on the real cell; without one, from the twin's
+        true camera pose (a twin, unlike a robot, knows it), with a warning."""
+        cam_cfg = self.real_cfg.camera
+        if cam_cfg.pose_file and os.path.exists(cam_cfg.pose_file):
+            return RealSenseCamera(cam_cfg, frame_source=self.twin_camera)
+        log.warning("twin: no camera pose file %r; using the twin's true camera pose (write one "
+                    "with pushgrasp-calibrate robot=twin)", cam_cfg.pose_file)
+        return RealSenseCamera(cam_cfg, T_base_cam=self.twin_camera.true_pose,
+                               frame_source=self.twin_camera)
+
+    @property
+    def true_camera_pose(self):
+        """The twin's true ``T_base_cam`` (4x4), which calibration is compared with."""
+        return self.twin_camera.true_pose
 
     # -- devices ------------------------------------------------------------------------------
 
@@ -76,6 +101,7 @@ class TwinCell:
     def close(self) -> None:
         """Disconnect the adapters and stop the controller (its threads and ports)."""
         self.disconnect()
+        self.twin_camera.close()
         self.controller.close()
 
     def __enter__(self) -> TwinCell:
