@@ -40,8 +40,8 @@ def test_calibration_through_the_sdk_recovers_the_twins_true_pose(tmp_path, caps
     cfg = _cfg(f"output={out}", "grid.counts=[2,2,2]")
     world = app.build_calibration_world(cfg)  # the MuJoCo cell with the board on the RG2
     clock = lambda: float(world.data.time)  # noqa: E731  the twin's clock: simulated time
-    cell = TwinCalibrationCell(world, world.arm, CameraConfig(warmup_frames=WARMUP),
-                               clock=clock)
+    cell = TwinCalibrationCell.without_controller(world, CameraConfig(warmup_frames=WARMUP),
+                                                  clock=clock)
     try:
         run, path = app.run_calibration(cfg, world=cell)
         renders = cell.twin_camera.renders
@@ -86,4 +86,40 @@ def test_a_twin_camera_that_does_not_render_the_truth_is_refused(tmp_path):
     cfg = _cfg(f"output={tmp_path / 'p.json'}", f"robot.camera.pose_file={pose}")
     world = app.build_calibration_world(cfg)
     with pytest.raises(ValueError, match="leave its camera.pose_file null"):
-        TwinCalibrationCell(world, world.arm)
+        TwinCalibrationCell.without_controller(world)
+
+
+def test_pushgrasp_calibrate_robot_twin_moves_the_board_over_urscript(tmp_path, capsys):
+    out = tmp_path / "twin_pose.json"
+    cfg = _cfg("robot=twin", "robot.time_scale=4", "grid.counts=[2,2,2]",
+               "robot.real.camera.warmup_frames=2", f"output={out}")
+    cell = app.build_calibration_world(cfg)
+    try:
+        assert type(cell.arm).__name__ == "UR5Arm"  # the real adapter, over RTDE + URScript
+        run, path = app.run_calibration(cfg, world=cell)
+        T_true = cell.true_camera_pose
+        stamps = np.array(cell.twin_camera.timestamps) / 1000.0
+    finally:
+        cell.close()
+    dist, angle = pose_error(run.result.T_base_cam, T_true)
+    assert dist <= 0.002 and angle <= 0.2
+    assert len(run.used) == 8
+    # the SDK timestamps are the controller's clock, running 4x wall time
+    assert stamps[-1] > stamps[0] > 0
+    text = capsys.readouterr().out
+    assert "error against the true camera pose" in text
+    assert f"robot.real.camera.pose_file={path}" in text
+
+    # the file is what a later robot=twin run reads
+    from pushgrasp.apps.build import build_world
+
+    with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
+        eval_cfg = compose("eval", overrides=["robot=twin", f"robot.real.camera.pose_file={path}",
+                                              "robot.real.camera.warmup_frames=1"])
+    twin = build_world(eval_cfg, seed=0)
+    try:
+        twin.camera.connect()
+        np.testing.assert_allclose(twin.camera.pose, run.result.T_base_cam)
+        assert twin.camera.read().timestamp >= 0.0
+    finally:
+        twin.close()

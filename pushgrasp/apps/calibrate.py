@@ -4,6 +4,7 @@
     pushgrasp-calibrate robot=real output=/etc/pushgrasp/camera_pose.json \\
         initial_position=[-0.58,0.0,0.75]
     pushgrasp-calibrate grid.counts=[4,4,3] solver.inlier_threshold=0.003
+    pushgrasp-calibrate robot=twin robot.time_scale=4 output=/tmp/twin_pose.json
 
 The arm carries the board (``target.*``; in the simulation it is attached to the RG2 for this run)
 to every point of ``grid`` with the board's face turned towards ``initial_position`` (a rough
@@ -77,20 +78,33 @@ def calibration_config(cfg: DictConfig) -> CalibrationConfig:
 
 
 def build_calibration_world(cfg: DictConfig, calib: CalibrationConfig | None = None):
-    """The robot of ``cfg.robot``; in the simulation with the board mounted on the gripper."""
+    """The robot of ``cfg.robot``; in the simulation and on the twin with the board mounted on
+    the gripper of the MuJoCo cell (on the twin the board is moved over URScript and seen
+    through the RealSense SDK: ``hal.twin.calibration``)."""
     calib = calib or calibration_config(cfg)
     robot = to_objects(cfg, "robot")["robot"]
-    if robot_backend(cfg) == "sim":
+    backend = robot_backend(cfg)
+    if backend in ("sim", "twin"):
         from pushgrasp.hal.sim.calibration_target import BoardGeometry, checkerboard_hook
-        from pushgrasp.hal.sim.world import SimWorld
 
         t = calib.target
-        board = BoardGeometry(
+        hook = checkerboard_hook(BoardGeometry(
             inner_corners=(int(t.inner_corners[0]), int(t.inner_corners[1])),
             square_size=float(t.square_size), margin=float(t.margin),
             thickness=float(t.thickness), T_parent_target=target_transform(t).tolist(),
-        )
-        return SimWorld(robot, seed=int(cfg.seed), spec_hook=checkerboard_hook(board))
+        ))
+        if backend == "twin":
+            from pushgrasp.hal.twin.calibration import twin_calibration_cell
+
+            try:
+                return twin_calibration_cell(robot, seed=int(cfg.seed), spec_hook=hook)
+            except OSError as exc:  # a port in use
+                raise ValueError(f"robot=twin: {exc.strerror or exc} (robot.rtde_port, "
+                                 "robot.script_port, robot.dashboard_port; 0: OS-chosen)"
+                                 ) from None
+        from pushgrasp.hal.sim.world import SimWorld
+
+        return SimWorld(robot, seed=int(cfg.seed), spec_hook=hook)
     from pushgrasp.hal.real import RealCell
     from pushgrasp.hal.real.camera import RealSenseCamera
 
@@ -158,8 +172,14 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
     with np.printoptions(precision=5, suppress=True):
         log(f"[calibrate] T_base_cam =\n{run.result.T_base_cam}\n[calibrate] depth_scale = "
             f"{run.result.depth_scale:.5f}\n[calibrate] wrote {os.path.abspath(path)} (use it with "
-            f"robot.camera.pose_file={os.path.abspath(path)})")
+            f"{pose_file_key(cfg)}={os.path.abspath(path)})")
     return run, path
+
+
+def pose_file_key(cfg: DictConfig) -> str:
+    """The override that points a later run's camera at the pose file."""
+    return ("robot.real.camera.pose_file" if robot_backend(cfg) == "twin"
+            else "robot.camera.pose_file")
 
 
 def true_camera_pose(world: Any) -> np.ndarray | None:
@@ -189,10 +209,15 @@ def output_path(cfg: DictConfig) -> str:
 
 @hydra_app("pushgrasp-calibrate", "calibrate")
 def main(cfg: DictConfig) -> None:
+    world = None
     try:
-        run_calibration(cfg)
+        world = build_calibration_world(cfg)
+        run_calibration(cfg, world=world)
     except (CalibrationError, ValueError) as exc:
         raise UserError(f"calibration failed, nothing written: {exc}") from exc
+    finally:
+        if world is not None and hasattr(world, "close"):
+            world.close()  # the twin's controller
 
 
 if __name__ == "__main__":
