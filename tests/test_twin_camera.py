@@ -4,22 +4,23 @@ adapter, ``RealSenseCamera``, through the SDK (profiles, align, depth units, tim
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import cv2  # noqa: E402
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-pytest.importorskip("mujoco")
 pytest.importorskip("pyrealsense2")
 
 from pushgrasp.hal.interfaces import CameraIntrinsics, HardwareError, HardwareTimeout  # noqa: E402
 from pushgrasp.hal.real.camera import RealSenseCamera  # noqa: E402
 from pushgrasp.hal.real.config import CameraConfig  # noqa: E402
 from pushgrasp.hal.sim import SimConfig, SimWorld  # noqa: E402
-from pushgrasp.hal.twin.camera import TwinCamera, depth_to_z16  # noqa: E402
+from pushgrasp.hal.twin.camera import StateCopyCamera, TwinCamera, depth_to_z16  # noqa: E402
 from pushgrasp.perception.heightmap import heightmaps  # noqa: E402
 from pushgrasp.workspace import Workspace  # noqa: E402
 
@@ -190,3 +191,25 @@ def test_depth_to_z16_rounds_to_units_and_keeps_unknown_at_zero():
     assert depth_to_z16(d, 0.001).dtype == np.uint16
     with pytest.raises(HardwareError, match="depth units"):
         depth_to_z16(d, 0.0)
+
+
+def test_state_copy_camera_renders_the_world_and_holds_the_lock_only_to_copy(monkeypatch):
+    world = SimWorld(SimConfig(), seed=1)
+    world.scene.reset(3, np.random.default_rng(5))
+    lock = threading.Lock()
+    cam = StateCopyCamera(world, lock)
+    held_while_rendering = []
+    render = mujoco.Renderer.render
+
+    def spy(self, *args, **kwargs):
+        held_while_rendering.append(lock.locked())
+        return render(self, *args, **kwargs)
+
+    monkeypatch.setattr(mujoco.Renderer, "render", spy)
+    for _ in range(2):  # the second scene rebuilds the model: the copy must follow it
+        frame, truth = cam.read(), world.camera.read()
+        np.testing.assert_array_equal(frame.color, truth.color)
+        np.testing.assert_array_equal(frame.depth, truth.depth)
+        np.testing.assert_allclose(cam.true_pose, world.camera.true_pose)
+        world.scene.reset(5, np.random.default_rng(6))
+    assert len(held_while_rendering) == 8 and not any(held_while_rendering)

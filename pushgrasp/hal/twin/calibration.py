@@ -28,7 +28,7 @@ import numpy as np
 from pushgrasp.hal.interfaces import Arm
 from pushgrasp.hal.real.camera import RealSenseCamera
 from pushgrasp.hal.real.config import CameraConfig
-from pushgrasp.hal.twin.camera import TwinCamera
+from pushgrasp.hal.twin.camera import TwinCamera, require_true_render
 
 __all__ = ["TwinCalibrationCell", "twin_calibration_cell"]
 
@@ -41,10 +41,7 @@ class TwinCalibrationCell:
     def __init__(self, world, arm: Arm, twin_camera: TwinCamera,
                  camera_cfg: CameraConfig | None = None,
                  on_close: Callable[[], None] | None = None) -> None:
-        if getattr(world.cfg.camera, "pose_file", None) is not None:
-            raise ValueError("the twin's MuJoCo camera renders the truth: leave its "
-                             "camera.pose_file null (the calibrated pose belongs to the SDK "
-                             f"camera, robot.camera.pose_file), got {world.cfg.camera.pose_file}")
+        require_true_render(world)
         self.world = world
         self.arm = arm
         self.twin_camera = twin_camera
@@ -57,6 +54,7 @@ class TwinCalibrationCell:
     def without_controller(cls, world, camera_cfg: CameraConfig | None = None,
                            clock: Callable[[], float] = time.monotonic) -> TwinCalibrationCell:
         """The simulation's own arm (``world.arm``) with the twin's SDK camera."""
+        require_true_render(world)
         cell = cls(world, world.arm, TwinCamera(world.camera, clock=clock), camera_cfg)
         cell._on_close = cell.twin_camera.close
         return cell

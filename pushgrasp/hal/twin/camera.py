@@ -34,8 +34,11 @@ What the device serves:
   and the SDK's own wait raises, as a D435 that stops sending does; ``RealSenseCamera`` turns that
   into ``HardwareTimeout``. A stop that ends before the wait times out is ridden out.
 
-``lock``: a context manager held around each render (the twin's plant steps MuJoCo in another
-thread; rendering must see one consistent state).
+``lock``: a context manager held around each ``source.read()`` (a source that shares MuJoCo
+state with a thread that steps it). The twin's cell passes instead a :class:`StateCopyCamera`:
+``SimCamera`` renders of a copy of the MuJoCo state taken under the controller's lock, so the
+controller's 500 Hz loop waits for a ``mj_copyData`` (well under a millisecond), not for a
+render (14 ms or more); measured with ``pushgrasp-bench suite=twin``.
 """
 
 from __future__ import annotations
@@ -46,12 +49,15 @@ import time
 from collections.abc import Callable
 from types import ModuleType
 
+import mujoco
 import numpy as np
 
-from pushgrasp.hal.interfaces import Camera, CameraIntrinsics, HardwareError
+from pushgrasp.hal.interfaces import Camera, CameraIntrinsics, HardwareError, RGBDFrame
 from pushgrasp.hal.real.camera import import_realsense
+from pushgrasp.hal.sim.devices import SimCamera
 
-__all__ = ["TwinCamera", "DEPTH_UNITS", "depth_to_z16"]
+__all__ = ["TwinCamera", "StateCopyCamera", "DEPTH_UNITS", "depth_to_z16",
+           "require_true_render"]
 
 DEPTH_UNITS = 0.001  # m per Z16 unit, a stock D435's depth_units
 FPS = 30  # the profile's nominal rate (the D435's); frames are made on demand
@@ -67,6 +73,83 @@ def depth_to_z16(depth_m: np.ndarray, units: float) -> np.ndarray:
     z = np.rint(np.where(np.isfinite(d) & (d > 0), d, 0.0) / units)
     z[z > Z16_MAX] = 0  # beyond the Z16 range: no reading
     return z.astype(np.uint16)
+
+
+def require_true_render(world) -> None:
+    """A ``ValueError`` if ``world``'s MuJoCo camera applies a pose file: the twin's renders are
+    the truth; a calibrated pose belongs to the SDK camera (``robot.real.camera.pose_file``)."""
+    pose_file = getattr(world.cfg.camera, "pose_file", None)
+    if pose_file is not None:
+        raise ValueError("the twin's MuJoCo camera renders the truth: leave its "
+                         "camera.pose_file null (the calibrated pose belongs to the SDK camera, "
+                         f"robot.real.camera.pose_file), got {pose_file}")
+
+
+class _StateCopy:
+    """What ``SimCamera`` reads of a world (model, data, camera config and id), with ``data`` a
+    private copy of the world's state."""
+
+    def __init__(self, world) -> None:
+        self.world = world
+        self.cfg = world.cfg
+        self.camera_id = world.camera_id
+        self.model = world.model
+        self.data = mujoco.MjData(self.model)
+
+    def take(self) -> None:
+        """Copy the world's current state (call it under the lock of the thread stepping it)."""
+        w = self.world
+        w.sync()
+        if self.model is not w.model:  # the scene rebuilt the model
+            self.model, self.data = w.model, mujoco.MjData(w.model)
+            self.camera_id = w.camera_id
+        mujoco.mj_copyData(self.data, self.model, w.data)
+
+    def sync(self) -> None:
+        """The copy was taken after ``world.sync()``: nothing to recompute."""
+
+
+class StateCopyCamera(Camera):
+    """``SimCamera`` rendering a copy of ``world``'s MuJoCo state taken under ``lock``: the
+    lock is held for the copy only, never for the render."""
+
+    def __init__(self, world, lock: contextlib.AbstractContextManager,
+                 rng: np.random.Generator | None = None) -> None:
+        require_true_render(world)
+        self._copy = _StateCopy(world)
+        self._lock = lock
+        self._camera = SimCamera(self._copy, rng if rng is not None
+                                 else np.random.default_rng(world.seed))
+
+    def connect(self) -> None:
+        self._camera.connect()
+
+    def disconnect(self) -> None:
+        self._camera.disconnect()
+
+    @property
+    def is_connected(self) -> bool:
+        return self._camera.is_connected
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self._camera.intrinsics
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self.true_pose
+
+    @property
+    def true_pose(self) -> np.ndarray:
+        """The camera's true ``T_base_cam`` in the world (as of the last copy)."""
+        with self._lock:
+            self._copy.take()
+        return self._camera.true_pose
+
+    def read(self) -> RGBDFrame:
+        with self._lock:
+            self._copy.take()
+        return self._camera.read()
 
 
 class TwinCamera:
@@ -161,8 +244,8 @@ class TwinCamera:
     def render(self) -> tuple[np.ndarray, np.ndarray, float]:
         """(RGB8 (H, W, 3), Z16 (H, W), timestamp ms) of one render of the source, now."""
         with self._lock:
+            ts = float(self.clock()) * 1000.0  # the state the source renders is taken now
             frame = self.source.read()
-            ts = float(self.clock()) * 1000.0
         K = self.intrinsics
         if frame.intrinsics != K:
             raise HardwareError(f"twin camera: the source renders with {frame.intrinsics}, but "

@@ -6,7 +6,8 @@ which talk to it over loopback RTDE, URScript and the dashboard exactly as to a 
 know it is a twin. The controller starts (binding its ports) when the cell is built; the adapters
 connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
 ``.camera`` (:class:`RealSenseCamera` reading the twin's D435, a software_device fed by MuJoCo
-renders: :class:`~pushgrasp.hal.twin.camera.TwinCamera`, stamped with the controller's clock),
+renders: :class:`~pushgrasp.hal.twin.camera.TwinCamera`, stamped with the controller's clock;
+the renders are of a copy of the MuJoCo state taken under the controller's lock),
 ``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
 side channel to its table), ``.controller`` and ``.world`` (for tests and faults).
 
@@ -30,7 +31,7 @@ from pushgrasp.hal.real.camera import RealSenseCamera
 from pushgrasp.hal.real.gripper import RG2Gripper
 from pushgrasp.hal.sim.model import SpecHook
 from pushgrasp.hal.sim.world import SimWorld
-from pushgrasp.hal.twin.camera import TwinCamera
+from pushgrasp.hal.twin.camera import StateCopyCamera, TwinCamera
 from pushgrasp.hal.twin.config import TwinConfig
 from pushgrasp.hal.twin.plant import MujocoPlant
 from pushgrasp.hal.twin.scene import TwinScene
@@ -63,7 +64,10 @@ class TwinCell:
             protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale)
         self.arm = UR5Arm(self.real_cfg)
         self.gripper = RG2Gripper(self.real_cfg, connection=self.arm.connection)
-        self.twin_camera = TwinCamera(self.world.camera, clock=lambda: c.timestamp, lock=c.lock)
+        # renders of a copy of the state taken under the lock: the 500 Hz loop never waits for
+        # a render
+        self.twin_camera = TwinCamera(StateCopyCamera(self.world, c.lock),
+                                      clock=lambda: c.timestamp)
         self.camera = self._sdk_camera()
         self.workspace = self.world.workspace
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
