@@ -1,7 +1,7 @@
 """``pushgrasp-bench``: run the sub-benchmarks of the modules, print one table, write JSON.
 
     pushgrasp-bench                     # suite=all
-    pushgrasp-bench suite=kinematics    # kinematics|sim|control|perception|learning|real|all
+    pushgrasp-bench suite=kinematics    # kinematics|sim|control|perception|learning|real|twin|all
     pushgrasp-bench suite=distributed   # Ape-X throughput for 1 and 2 actors (needs Ray)
     pushgrasp-bench quick=true          # fewer repetitions (smoke run)
 
@@ -34,6 +34,7 @@ SUITES = {
     "learning": "pushgrasp.bench.learning",
     "distributed": "pushgrasp.bench.distributed",
     "real": "pushgrasp.bench.real",
+    "twin": "pushgrasp.bench.twin",
 }
 
 

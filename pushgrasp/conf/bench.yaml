@@ -3,7 +3,7 @@ defaults:
   - bench_schema
   - _self_
 
-suite: all        # kinematics | sim | control | perception | learning | distributed | real | all
+suite: all        # kinematics | sim | control | perception | learning | distributed | real | twin | all
 quick: false      # true: fewer repetitions, for a smoke run
 output: bench.json
 hydra:

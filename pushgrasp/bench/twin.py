@@ -1,0 +1,156 @@
+"""``pushgrasp-bench suite=twin``: the digital twin's speed beside the simulation's.
+
+* **One evaluation run**, wall time: the shipped policy on ``challenging/00``, one run of at
+  most 10 actions (quick: 2), seed 0, through ``pushgrasp.apps.eval.evaluate`` (policy loading
+  not timed; building the cell, the episode and its online learning timed), on ``robot=sim``
+  and on ``robot=twin`` at ``time_scale`` 1 and 4. Each row notes the actions taken.
+* **Late RTDE packages while MuJoCo renders the camera**, at 500 Hz (e-Series) and 125 Hz
+  (CB3): the twin's controller streams ``rtde.DEFAULT_OUTPUTS`` at its rate to an RTDE client
+  in the same process (as the adapters are) for 10 s (quick: 3 s) while the main thread reads
+  ``RealSenseCamera`` on the twin's software_device back to back (one MuJoCo render each, under
+  the controller's lock: the worst case; an evaluation renders once per action), with a 10-block
+  scene on the table; and for as long with the camera idle, for comparison.
+
+  A package is *late* when it arrives more than one controller period (wall time) after its
+  due time, the due time being its controller timestamp on the stream's best schedule over the
+  preceding second (``late_packages``): a stall of the controller's loop makes every package it
+  delays late, and a resynchronised loop is on time again a second later. Target: under 1 %.
+  Also noted: how far the controller's clock fell behind wall time (its loop drops a backlog
+  of more than 20 ms rather than burst).
+
+The controller and the client share this process's interpreter with the renders, as in
+``pushgrasp-eval robot=twin``; the machine's other load shows in these figures.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from collections import deque
+from dataclasses import replace
+
+import numpy as np
+
+from pushgrasp.bench.measurement import Measurement, at_most
+
+SUITE = "twin"
+SCENARIO = "challenging/00"
+RATES = (500.0, 125.0)
+LATE_TARGET = 1.0  # % of packages
+WINDOW = 1.0  # s of stream over which the best schedule is taken
+
+
+def late_packages(ts: np.ndarray, rx: np.ndarray, period: float, time_scale: float = 1.0,
+                  window: float = WINDOW) -> np.ndarray:
+    """Which packages came late (bool per package; see module docstring).
+
+    ``ts``: controller timestamps (s); ``rx``: arrival wall times (s); ``period``: controller
+    seconds per package. Package i is late if ``rx_i - ts_i / time_scale`` exceeds the least
+    such offset over the packages received in the ``window`` s before it by more than
+    ``period / time_scale``."""
+    ts, rx = np.asarray(ts, dtype=float), np.asarray(rx, dtype=float)
+    offset = rx - ts / float(time_scale)
+    late = np.zeros(len(ts), dtype=bool)
+    best: deque[int] = deque()  # indices of increasing offsets inside the window
+    for i in range(len(ts)):
+        while best and offset[best[-1]] >= offset[i]:
+            best.pop()
+        best.append(i)
+        while rx[best[0]] < rx[i] - window:
+            best.popleft()
+        late[i] = offset[i] - offset[best[0]] > period / float(time_scale)
+    return late
+
+
+def _compose_eval(overrides: list[str]):
+    from hydra import compose, initialize_config_module
+
+    with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
+        return compose("eval", overrides=overrides)
+
+
+def eval_run_seconds(robot: list[str], max_actions: int, seed: int = 0) -> tuple[float, int]:
+    """(wall seconds, actions) of one evaluation run of ``SCENARIO`` on the robot given by the
+    ``robot`` overrides (see module docstring)."""
+    from pushgrasp.apps.eval import evaluate, merged_model_config, with_shipped_policy
+    from pushgrasp.apps.policy import greedy_policy
+
+    with tempfile.TemporaryDirectory(prefix="pushgrasp-bench-twin-") as out:
+        cfg = _compose_eval([*robot, f"scenarios=[{SCENARIO}]", "runs=1",
+                             f"max_actions={max_actions}", f"seed={seed}", f"output_dir={out}",
+                             "progress=false"])
+        cfg = merged_model_config(with_shipped_policy(cfg))
+        policy = greedy_policy(cfg)
+        t0 = time.perf_counter()
+        paths = evaluate(cfg, policy, out)
+        seconds = time.perf_counter() - t0
+        with open(paths["episodes"]) as f:
+            actions = sum(1 for line in f if line.strip() and json.loads(line).get("primitive"))
+    return seconds, actions
+
+
+def stream_while_rendering(rate: float, seconds: float, render: bool,
+                           time_scale: float = 1.0) -> dict[str, float]:
+    """Receive the twin's RTDE stream for ``seconds`` with the camera read back to back
+    (``render``) or idle; late share (%), renders/s, controller clock lag (%)."""
+    from pushgrasp.hal.real import rtde
+    from pushgrasp.hal.twin.cell import TwinCell
+    from pushgrasp.hal.twin.config import TwinConfig
+
+    cfg = TwinConfig(controller_rate=rate, time_scale=time_scale)
+    cfg.real = replace(cfg.real, camera=replace(cfg.real.camera, warmup_frames=1))
+    cell = TwinCell(cfg, seed=0)
+    renders = 0
+    try:
+        cell.scene.reset(10, np.random.default_rng(0))
+        c = cell.controller
+        with rtde.RTDEClient("127.0.0.1", c.rtde_port, history=int(rate * seconds * 4)) as cl:
+            cl.setup_outputs(rtde.DEFAULT_OUTPUTS, rate)
+            cl.start()
+            cl.wait_for_state(0, timeout=2.0)
+            if render:
+                cell.camera.connect()
+            cl.history.clear()
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < seconds:
+                if render:
+                    cell.camera.read()
+                    renders += 1
+                else:
+                    time.sleep(0.05)
+            wall = time.monotonic() - t0
+            cl.pause()
+            hist = np.array(list(cl.history))
+    finally:
+        cell.close()
+    ts, rx = hist[:, 0], hist[:, 1]
+    late = late_packages(ts, rx, 1.0 / rate, time_scale)
+    lag = 1.0 - (ts[-1] - ts[0]) / time_scale / (rx[-1] - rx[0])
+    return {"packages": float(len(ts)), "late": float(late.sum()),
+            "late_pct": 100.0 * float(late.mean()), "renders_per_s": renders / wall,
+            "clock_lag_pct": 100.0 * lag}
+
+
+def run(quick: bool = False) -> list[Measurement]:
+    actions = 2 if quick else 10
+    rows: list[Measurement] = []
+    for label, robot in (("sim", ["robot=sim"]),
+                         ("twin, time_scale 1", ["robot=twin", "robot.time_scale=1"]),
+                         ("twin, time_scale 4", ["robot=twin", "robot.time_scale=4"])):
+        secs, n = eval_run_seconds(robot, actions)
+        rows.append(Measurement(SUITE, f"one evaluation run, {label}", secs, "s",
+                                note=f"{SCENARIO}, seed 0, {n} actions (at most {actions}), "
+                                     "online learning on"))
+    seconds = 3.0 if quick else 10.0
+    for rate in RATES:
+        for render in (True, False):
+            s = stream_while_rendering(rate, seconds, render)
+            what = "rendering back to back" if render else "camera idle"
+            note = (f"{int(s['late'])} of {int(s['packages'])} packages in {seconds:g} s; "
+                    f"controller clock {s['clock_lag_pct']:.1f} % behind wall time"
+                    + (f"; {s['renders_per_s']:.1f} renders/s" if render else ""))
+            name = f"late RTDE packages at {rate:g} Hz, {what}"
+            rows.append(at_most(SUITE, name, s["late_pct"], "%", LATE_TARGET, note) if render
+                        else Measurement(SUITE, name, s["late_pct"], "%", note=note))
+    return rows
