@@ -336,6 +336,8 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
         log.close()
         if cell is not None:
             cell.disconnect()
+        if world is not None and hasattr(world, "close"):
+            world.close()  # robot=twin: stop the controller's threads and free its ports
         if pool is not None:
             pool.close()
     meta = {"checkpoint": os.path.abspath(str(cfg.checkpoint)),
