@@ -11,12 +11,11 @@
   the controller's lock: the worst case; an evaluation renders once per action), with a 10-block
   scene on the table; and for as long with the camera idle, for comparison.
 
-  A package is *late* when it arrives more than one controller period (wall time) after its
-  due time, the due time being its controller timestamp on the stream's best schedule over the
-  preceding second (``late_packages``): a stall of the controller's loop makes every package it
-  delays late, and a resynchronised loop is on time again a second later. Target: under 1 %.
-  Also noted: how far the controller's clock fell behind wall time (its loop drops a backlog
-  of more than 20 ms rather than burst).
+  A package is *late* when it arrives more than one controller period (wall time) after it was
+  due, one period after the package before it (``late_packages``): each missed deadline of the
+  controller's loop, or of the client reading it, counts once. Target: under 1 %. Also noted:
+  the longest gap between two packages, and how far the controller's clock fell behind wall
+  time (its loop drops a backlog of more than 20 ms rather than burst).
 
 The controller and the client share this process's interpreter with the renders, as in
 ``pushgrasp-eval robot=twin``; the machine's other load shows in these figures.
@@ -27,7 +26,6 @@ from __future__ import annotations
 import json
 import tempfile
 import time
-from collections import deque
 from dataclasses import replace
 
 import numpy as np
@@ -38,34 +36,34 @@ SUITE = "twin"
 SCENARIO = "challenging/00"
 RATES = (500.0, 125.0)
 LATE_TARGET = 1.0  # % of packages
-WINDOW = 1.0  # s of stream over which the best schedule is taken
 
 
-def late_packages(ts: np.ndarray, rx: np.ndarray, period: float, time_scale: float = 1.0,
-                  window: float = WINDOW) -> np.ndarray:
-    """Which packages came late (bool per package; see module docstring).
+def late_packages(ts: np.ndarray, rx: np.ndarray, period: float,
+                  time_scale: float = 1.0) -> np.ndarray:
+    """Which packages came late (bool per package; the first is on time by definition).
 
     ``ts``: controller timestamps (s); ``rx``: arrival wall times (s); ``period``: controller
-    seconds per package. Package i is late if ``rx_i - ts_i / time_scale`` exceeds the least
-    such offset over the packages received in the ``window`` s before it by more than
-    ``period / time_scale``."""
+    seconds per package. Package i is late if it arrived more than one period (wall time:
+    ``period / time_scale``) after it was due, one timestamp step after package i - 1 arrived:
+    ``rx_i - rx_{i-1} > (ts_i - ts_{i-1} + period) / time_scale``. A stall late by several
+    periods counts once; the packages sent in a burst after it arrive early, not late."""
     ts, rx = np.asarray(ts, dtype=float), np.asarray(rx, dtype=float)
-    offset = rx - ts / float(time_scale)
     late = np.zeros(len(ts), dtype=bool)
-    best: deque[int] = deque()  # indices of increasing offsets inside the window
-    for i in range(len(ts)):
-        while best and offset[best[-1]] >= offset[i]:
-            best.pop()
-        best.append(i)
-        while rx[best[0]] < rx[i] - window:
-            best.popleft()
-        late[i] = offset[i] - offset[best[0]] > period / float(time_scale)
+    late[1:] = np.diff(rx) > (np.diff(ts) + period) / float(time_scale)
     return late
+
+
+def longest_gap(rx: np.ndarray) -> float:
+    """Longest wall time (s) between two packages."""
+    return float(np.diff(np.asarray(rx, dtype=float)).max()) if len(rx) > 1 else 0.0
 
 
 def _compose_eval(overrides: list[str]):
     from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
 
+    if GlobalHydra.instance().is_initialized():  # inside pushgrasp-bench: same search path
+        return compose("eval", overrides=overrides)
     with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
         return compose("eval", overrides=overrides)
 
@@ -128,8 +126,13 @@ def stream_while_rendering(rate: float, seconds: float, render: bool,
     late = late_packages(ts, rx, 1.0 / rate, time_scale)
     lag = 1.0 - (ts[-1] - ts[0]) / time_scale / (rx[-1] - rx[0])
     return {"packages": float(len(ts)), "late": float(late.sum()),
+            "longest_gap_ms": 1000.0 * longest_gap(rx),
             "late_pct": 100.0 * float(late.mean()), "renders_per_s": renders / wall,
             "clock_lag_pct": 100.0 * lag}
+
+
+def _failed(name: str, exc: Exception) -> Measurement:
+    return Measurement(SUITE, name, float("nan"), "", "", False, f"failed: {exc!r}")
 
 
 def run(quick: bool = False) -> list[Measurement]:
@@ -138,19 +141,29 @@ def run(quick: bool = False) -> list[Measurement]:
     for label, robot in (("sim", ["robot=sim"]),
                          ("twin, time_scale 1", ["robot=twin", "robot.time_scale=1"]),
                          ("twin, time_scale 4", ["robot=twin", "robot.time_scale=4"])):
-        secs, n = eval_run_seconds(robot, actions)
-        rows.append(Measurement(SUITE, f"one evaluation run, {label}", secs, "s",
+        name = f"one evaluation run, {label}"
+        try:
+            secs, n = eval_run_seconds(robot, actions)
+        except Exception as exc:  # one failed measurement is a row; the others still run
+            rows.append(_failed(name, exc))
+            continue
+        rows.append(Measurement(SUITE, name, secs, "s",
                                 note=f"{SCENARIO}, seed 0, {n} actions (at most {actions}), "
                                      "online learning on"))
     seconds = 3.0 if quick else 10.0
     for rate in RATES:
         for render in (True, False):
-            s = stream_while_rendering(rate, seconds, render)
             what = "rendering back to back" if render else "camera idle"
-            note = (f"{int(s['late'])} of {int(s['packages'])} packages in {seconds:g} s; "
-                    f"controller clock {s['clock_lag_pct']:.1f} % behind wall time"
-                    + (f"; {s['renders_per_s']:.1f} renders/s" if render else ""))
             name = f"late RTDE packages at {rate:g} Hz, {what}"
+            try:
+                s = stream_while_rendering(rate, seconds, render)
+            except Exception as exc:
+                rows.append(_failed(name, exc))
+                continue
+            note = (f"{int(s['late'])} of {int(s['packages'])} packages in {seconds:g} s, "
+                    f"longest gap {s['longest_gap_ms']:.1f} ms; controller clock "
+                    f"{s['clock_lag_pct']:.1f} % behind wall time"
+                    + (f"; {s['renders_per_s']:.1f} renders/s" if render else ""))
             rows.append(at_most(SUITE, name, s["late_pct"], "%", LATE_TARGET, note) if render
                         else Measurement(SUITE, name, s["late_pct"], "%", note=note))
     return rows
