@@ -3,7 +3,8 @@
 * **One evaluation run**, wall time: the shipped policy on ``challenging/00``, one run of at
   most 10 actions (quick: 2), seed 0, through ``pushgrasp.apps.eval.evaluate`` (policy loading
   not timed; building the cell, the episode and its online learning timed), on ``robot=sim``
-  and on ``robot=twin`` at ``time_scale`` 1 and 4. Each row notes the actions taken.
+  and on ``robot=twin`` at ``time_scale`` 1 and 4 (a protective stop during the run is unlocked
+  without asking: ``robot.confirm_unlock=true``). Each row notes the actions taken.
 * **Late RTDE packages while MuJoCo renders the camera**, at 500 Hz (e-Series) and 125 Hz
   (CB3): the twin's controller streams ``rtde.DEFAULT_OUTPUTS`` at its rate to an RTDE client
   in the same process (as the adapters are) for 10 s (quick: 3 s) while the main thread reads
@@ -36,6 +37,7 @@ SUITE = "twin"
 SCENARIO = "challenging/00"
 RATES = (500.0, 125.0)
 LATE_TARGET = 1.0  # % of packages
+UNLOCK = "robot.confirm_unlock=true"  # a protective stop mid-run is unlocked, as in the tests
 
 
 def late_packages(ts: np.ndarray, rx: np.ndarray, period: float,
@@ -139,8 +141,8 @@ def run(quick: bool = False) -> list[Measurement]:
     actions = 2 if quick else 10
     rows: list[Measurement] = []
     for label, robot in (("sim", ["robot=sim"]),
-                         ("twin, time_scale 1", ["robot=twin", "robot.time_scale=1"]),
-                         ("twin, time_scale 4", ["robot=twin", "robot.time_scale=4"])):
+                         ("twin, time_scale 1", ["robot=twin", "robot.time_scale=1", UNLOCK]),
+                         ("twin, time_scale 4", ["robot=twin", "robot.time_scale=4", UNLOCK])):
         name = f"one evaluation run, {label}"
         try:
             secs, n = eval_run_seconds(robot, actions)
