@@ -3,31 +3,35 @@
 The composition of the fake controller (``hal.fake``), the MuJoCo cell (``hal.sim``) as its
 plant (:class:`~pushgrasp.hal.twin.plant.MujocoPlant`) and the real adapters (``hal.real``),
 which talk to it over loopback RTDE, URScript and the dashboard exactly as to a UR5 and never
-know it is a twin. The controller starts (binding its ports) when the cell is built; the adapters
-connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
-``.camera`` (:class:`RealSenseCamera` reading the twin's D435, a software_device fed by MuJoCo
-renders: :class:`~pushgrasp.hal.twin.camera.TwinCamera`, stamped with the controller's clock;
-the renders are of a copy of the MuJoCo state taken under the controller's lock),
-``.workspace``, ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's
-side channel to its table), ``.controller`` and ``.world`` (for tests and faults).
+know it is a twin. The controller starts (binding its ports) when the cell is built; the
+adapters connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
+``.camera`` (:class:`RealSenseCamera` over the twin's software_device), ``.workspace``,
+``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's side channel to its table),
+``.controller`` and ``.world`` (for tests and faults).
 
 After a faulted action the workcell asks the scene to recover; the twin first brings the robot
 back as an operator would (:meth:`TwinCell.recover_robot`): the adapters reconnect if the
-connection broke, a protective stop is unlocked over the dashboard after UR's 5 s (the operator's
-confirmation asked on the terminal, or given by ``confirm_unlock``), and a program the controller
-still runs is stopped.
+connection broke, an arm powered off (a rebooted controller) is powered on and its brakes
+released over the dashboard, a protective stop is unlocked over the dashboard after UR's 5 s
+(the operator's confirmation asked on the terminal, or given by ``confirm_unlock``), and a
+program the controller still runs is stopped.
 """
 
 from __future__ import annotations
 
+import atexit
 import logging
-import os
+import time
+import weakref
 from dataclasses import replace
 
 from pushgrasp.hal.fake.controller import FakeURController
+from pushgrasp.hal.interfaces import HardwareTimeout
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.arm import UR5Arm, ask_operator
 from pushgrasp.hal.real.camera import RealSenseCamera
+from pushgrasp.hal.real.cell import RealCell
+from pushgrasp.hal.real.connection import URConnection
 from pushgrasp.hal.real.gripper import RG2Gripper
 from pushgrasp.hal.sim.model import SpecHook
 from pushgrasp.hal.sim.world import SimWorld
@@ -45,7 +49,7 @@ class TwinCell:
     def __init__(self, cfg: TwinConfig | None = None, seed: int = 0,
                  spec_hook: SpecHook | None = None) -> None:
         self.cfg = cfg = cfg if cfg is not None else TwinConfig()
-        self.world = SimWorld(cfg.sim, seed=seed, spec_hook=spec_hook)
+        self.world = SimWorld(cfg.sim, seed=seed, spec_hook=spec_hook)  # hook: e.g. the board
         g = cfg.real.gripper
         self.plant = MujocoPlant(self.world, cfg.controller_rate, g.volts_closed, g.volts_open)
         self.controller = FakeURController(
@@ -55,35 +59,33 @@ class TwinCell:
         self.controller.force_limit = float(cfg.force_limit)
         self.controller.start()
         c = self.controller
-        #: The adapters' config: the twin's loopback ports; waits that count controller time
-        #: (UR's 5 s after a protective stop) scaled to wall time.
+        #: The adapters' config: the twin's loopback ports; waits that count the twin's time
+        #: (UR's 5 s after a protective stop, the camera's frame timeout) scaled to wall time.
+        cam = cfg.real.camera
         self.real_cfg = replace(
             cfg.real, host="127.0.0.1", rtde_port=c.rtde_port, script_port=c.script_port,
             dashboard_port=c.dashboard_port,
             rtde_frequency=min(float(cfg.real.rtde_frequency), float(cfg.controller_rate)),
-            protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale)
-        self.arm = UR5Arm(self.real_cfg)
-        self.gripper = RG2Gripper(self.real_cfg, connection=self.arm.connection)
-        # renders of a copy of the state taken under the lock: the 500 Hz loop never waits for
-        # a render
+            protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale,
+            camera=replace(cam, timeout_ms=max(1, round(cam.timeout_ms / cfg.time_scale))))
+        #: The real cell's devices on the twin's ports; its D435 is a RealSense software_device
+        #: of MuJoCo renders stamped with the controller's clock, read by the real adapter
+        #: through the SDK, its pose the calibrated one of ``real.camera.pose_file``, or the
+        #: twin's true pose where that is "". The renders are of a copy of the MuJoCo state
+        #: taken under the controller's lock: its loop waits for the copy, never for a render.
+        self.devices = RealCell(self.real_cfg)
         self.twin_camera = TwinCamera(StateCopyCamera(self.world, c.lock),
                                       clock=lambda: c.timestamp)
-        self.camera = self._sdk_camera()
+        truth = None if cam.pose_file else self.world.camera.true_pose
+        self.devices.camera = RealSenseCamera(self.real_cfg.camera, T_base_cam=truth,
+                                              frame_source=self.twin_camera)
+        self.arm: UR5Arm = self.devices.arm
+        self.gripper: RG2Gripper = self.devices.gripper
+        self.camera: RealSenseCamera = self.devices.camera
         self.workspace = self.world.workspace
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
-
-    def _sdk_camera(self) -> RealSenseCamera:
-        """``RealSenseCamera`` on the twin's D435. Its pose comes from
-        ``robot.real.camera.pose_file`` when that file exists (written by
-        ``pushgrasp-calibrate robot=twin``), as on the real cell; without one, from the twin's
-        true camera pose (a twin, unlike a robot, knows it), with a warning."""
-        cam_cfg = self.real_cfg.camera
-        if cam_cfg.pose_file and os.path.exists(cam_cfg.pose_file):
-            return RealSenseCamera(cam_cfg, frame_source=self.twin_camera)
-        log.warning("twin: no camera pose file %r; using the twin's true camera pose (write one "
-                    "with pushgrasp-calibrate robot=twin)", cam_cfg.pose_file)
-        return RealSenseCamera(cam_cfg, T_base_cam=self.twin_camera.true_pose,
-                               frame_source=self.twin_camera)
+        # an app that only disconnects still stops the physics thread before MuJoCo unloads
+        atexit.register(_close_at_exit, weakref.ref(self))
 
     @property
     def true_camera_pose(self):
@@ -93,17 +95,14 @@ class TwinCell:
     # -- devices ------------------------------------------------------------------------------
 
     def connect(self) -> None:
-        self.arm.connect()
-        self.gripper.connect()
-        self.camera.connect()
+        self.devices.connect()
 
     def disconnect(self) -> None:
-        self.camera.disconnect()
-        self.gripper.disconnect()
-        self.arm.disconnect()
+        self.devices.disconnect()
 
     def close(self) -> None:
-        """Disconnect the adapters and stop the controller (its threads and ports)."""
+        """Disconnect the adapters, close the camera device and stop the controller (its
+        threads and ports)."""
         self.disconnect()
         self.twin_camera.close()
         self.controller.close()
@@ -122,11 +121,41 @@ class TwinCell:
         (see module docstring). Raises the adapters' errors if the robot cannot be brought
         back."""
         conn = self.arm.connection
+        if not self.arm.holds_connection:
+            return  # the adapters are not connected: nothing to bring back
         if not conn.healthy:
             log.warning("twin: reconnecting to the controller")
             conn.reconnect()
+        if int(_fresh_state(conn)["robot_mode"]) != rtde.ROBOT_MODE_RUNNING:  # a reboot
+            log.warning("twin: powering the arm on and releasing its brakes (dashboard)")
+            with conn.dashboard() as dash:
+                dash.power_on()
+                dash.brake_release()
+            deadline = time.monotonic() + self.real_cfg.recovery_timeout
+            st = conn.state()
+            while int(st["robot_mode"]) != rtde.ROBOT_MODE_RUNNING:
+                if time.monotonic() > deadline:
+                    raise HardwareTimeout("twin: the arm did not come up running after power "
+                                          f"on and brake release within "
+                                          f"{self.real_cfg.recovery_timeout} s")
+                st = conn.next_state(st.seq)
         confirm = (lambda question: True) if self.cfg.confirm_unlock else ask_operator
         self.arm.recover_protective_stop(confirm=confirm)
-        state = conn.state()
+        state = _fresh_state(conn)
         if int(state["runtime_state"]) != rtde.RUNTIME_STOPPED:  # a program still runs
             self.arm.stop()
+
+
+def _close_at_exit(ref: weakref.ref) -> None:
+    cell = ref()
+    if cell is not None:
+        cell.close()
+
+
+def _fresh_state(conn: URConnection) -> rtde.State:
+    """The controller's state, waiting for the next package if the last is stale (the stream
+    pauses while the table is rebuilt under the controller's lock)."""
+    try:
+        return conn.state()
+    except HardwareTimeout:
+        return conn.next_state(conn.rtde.latest().seq)
