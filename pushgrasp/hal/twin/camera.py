@@ -13,8 +13,11 @@ What the device serves:
   carry in their stream profiles the intrinsics of ``source``, the camera whose renders fill
   them (``SimCamera``: fx = fy from ``robot.camera.fy``, principal point at the image centre), so
   the intrinsics ``RealSenseCamera`` reads from the colour profile are those the pixels were made
-  with. The depth-to-colour extrinsics are the identity (one render makes both images), so
-  ``rs.align`` maps every depth pixel onto itself.
+  with. The depth-to-colour extrinsics are the identity (one render makes both images). Even
+  so ``rs.align`` is not an identity: it fills the colour-image rectangle each depth pixel
+  covers with the nearest depth, so an edge pixel may take its nearer neighbour's depth, and a
+  few per cent of pixels (a whole row here and there) get none; ``RealSenseCamera``'s heightmap
+  then differs from ``SimCamera``'s on object edges and slopes, as a D435's does.
 - **Depth.** Z16 in the depth sensor's ``depth_units`` (a read-only option, 0.001 m as a stock
   D435): ``round(depth_m / units)``; 0 stays 0 (no return), readings beyond the Z16 range become 0.
 - **Time.** Each frame is stamped ``clock() * 1000`` ms in the ``hardware_clock`` domain: the
@@ -26,7 +29,7 @@ What the device serves:
 - **Pairing.** Depth and colour are joined into one frameset by an SDK processing block
   (``allocate_composite_frame``), not by ``rs.syncer``: with frames pushed on demand, the syncer
   of pyrealsense2 2.59 (which expects a steady 30 Hz stream) released depth and colour as
-  separate single-frame sets in most calls (measured: pairs in 4 of 14 calls with gaps of
+  separate single-frame sets in most calls (measured: pairs in 3 of 14 calls with gaps of
   0.1 ms to 40 s between frames). The frames still are SDK frames of the two sensors' profiles;
   alignment and depth units are the SDK's.
 - **A stopped stream** (``stop_frames(duration)``, a fault for tests): no frame is pushed until
@@ -37,8 +40,7 @@ What the device serves:
 ``lock``: a context manager held around each ``source.read()`` (a source that shares MuJoCo
 state with a thread that steps it). The twin's cell passes instead a :class:`StateCopyCamera`:
 ``SimCamera`` renders of a copy of the MuJoCo state taken under the controller's lock, so the
-controller's 500 Hz loop waits for a ``mj_copyData`` (well under a millisecond), not for a
-render (14 ms or more); measured with ``pushgrasp-bench suite=twin``.
+controller's loop waits for a ``mj_copyData``, not for a whole render.
 """
 
 from __future__ import annotations
