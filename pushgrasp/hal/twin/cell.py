@@ -33,8 +33,9 @@ from pushgrasp.hal.real.camera import RealSenseCamera
 from pushgrasp.hal.real.cell import RealCell
 from pushgrasp.hal.real.connection import URConnection
 from pushgrasp.hal.real.gripper import RG2Gripper
+from pushgrasp.hal.sim.model import SpecHook
 from pushgrasp.hal.sim.world import SimWorld
-from pushgrasp.hal.twin.camera import TwinCamera
+from pushgrasp.hal.twin.camera import StateCopyCamera, TwinCamera
 from pushgrasp.hal.twin.config import TwinConfig
 from pushgrasp.hal.twin.plant import MujocoPlant
 from pushgrasp.hal.twin.scene import TwinScene
@@ -45,9 +46,10 @@ log = logging.getLogger(__name__)
 class TwinCell:
     """The MuJoCo cell behind a UR controller's protocols, driven by the real adapters."""
 
-    def __init__(self, cfg: TwinConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, cfg: TwinConfig | None = None, seed: int = 0,
+                 spec_hook: SpecHook | None = None) -> None:
         self.cfg = cfg = cfg if cfg is not None else TwinConfig()
-        self.world = SimWorld(cfg.sim, seed=seed)
+        self.world = SimWorld(cfg.sim, seed=seed, spec_hook=spec_hook)  # hook: e.g. the board
         g = cfg.real.gripper
         self.plant = MujocoPlant(self.world, cfg.controller_rate, g.volts_closed, g.volts_open)
         self.controller = FakeURController(
@@ -69,9 +71,11 @@ class TwinCell:
         #: The real cell's devices on the twin's ports; its D435 is a RealSense software_device
         #: of MuJoCo renders stamped with the controller's clock, read by the real adapter
         #: through the SDK, its pose the calibrated one of ``real.camera.pose_file``, or the
-        #: twin's true pose where that is "".
+        #: twin's true pose where that is "". The renders are of a copy of the MuJoCo state
+        #: taken under the controller's lock: its loop waits for the copy, never for a render.
         self.devices = RealCell(self.real_cfg)
-        self.twin_camera = TwinCamera(self.world.camera, clock=lambda: c.timestamp, lock=c.lock)
+        self.twin_camera = TwinCamera(StateCopyCamera(self.world, c.lock),
+                                      clock=lambda: c.timestamp)
         truth = None if cam.pose_file else self.world.camera.true_pose
         self.devices.camera = RealSenseCamera(self.real_cfg.camera, T_base_cam=truth,
                                               frame_source=self.twin_camera)
@@ -82,6 +86,11 @@ class TwinCell:
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
         # an app that only disconnects still stops the physics thread before MuJoCo unloads
         atexit.register(_close_at_exit, weakref.ref(self))
+
+    @property
+    def true_camera_pose(self):
+        """The twin's true ``T_base_cam`` (4x4), which calibration is compared with."""
+        return self.twin_camera.true_pose
 
     # -- devices ------------------------------------------------------------------------------
 
