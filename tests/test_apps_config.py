@@ -166,7 +166,7 @@ def test_configs_resolve(hydra_ctx):
 
 
 def test_landing_primitives_preset_is_the_default_with_the_finger_check(hydra_ctx):
-    base = to_objects(_compose("eval"), "primitives")["primitives"]
+    base = to_objects(_compose("eval", ["preset=paper"]), "primitives")["primitives"]
     landing = to_objects(_compose("eval", ["primitives=landing"]), "primitives")["primitives"]
     assert (base.grasp_opening, base.grasp_landing) == ("full", "any")  # the paper's
     assert (landing.grasp_opening, landing.grasp_landing) == ("fit", "enclosing")

@@ -168,9 +168,10 @@ def test_report_names_the_selection_rule_and_workcell_settings_an_evaluation_set
 
     register()
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        assert evaluation_settings_changed(compose("eval")) == {}
+        assert evaluation_settings_changed(compose("eval", overrides=["preset=paper"])) == {}
         given = evaluation_settings_changed(compose("eval", overrides=[
-            "edge_first_pixels=10", "no_change_skip_pixels=2", "workcell.view_margin_pixels=12"]))
+            "preset=paper", "edge_first_pixels=10", "no_change_skip_pixels=2",
+            "workcell.view_margin_pixels=12"]))
     assert given == {"edge_first_pixels": 10, "no_change_skip_pixels": 2,
                      "workcell.view_margin_pixels": 12}
     text = markdown_report({}, {"settings_changed": given})

@@ -80,14 +80,14 @@ def test_train_then_evaluate_challenging_case(tmp_path):
         again = ["resume=true", f"run_dir={train_dir}", "iterations=6"]
         run_train(compose("train", overrides=again), overrides=again)
         ecfg = compose("eval", overrides=[
-            *TINY_MODEL, f"checkpoint={train_dir}", "scenarios=[challenging/00]", "runs=1",
-            "max_actions=6", "qmap_pngs=2", f"output_dir={eval_dir}", "progress=false"])
+            "preset=paper", *TINY_MODEL, f"checkpoint={train_dir}", "scenarios=[challenging/00]",
+            "runs=1", "max_actions=6", "qmap_pngs=2", f"output_dir={eval_dir}", "progress=false"])
         paths = run_eval(ecfg, eval_dir)
         # any test-case file: scenario=file, reported under its own name
         case = tmp_path / "two_cubes.txt"
         case.write_text("cube 1 0 0 -0.55 0.0 0.025 0 0 0\ncube 0 0 1 -0.40 0.1 0.025 0 0 0.3\n")
         fcfg = compose("eval", overrides=[
-            f"checkpoint={train_dir}/checkpoint.pt", "scenario=file",
+            "preset=paper", f"checkpoint={train_dir}/checkpoint.pt", "scenario=file",
             f"scenario.testcase={case}", "runs=2", "max_actions=2", "qmap_pngs=0",
             "primitives.grasp_force=20",
             f"output_dir={tmp_path / 'eval_file'}", "progress=false"])

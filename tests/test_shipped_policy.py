@@ -49,11 +49,12 @@ def test_shipped_policy_is_weights_only_with_its_config_and_checksum(name):
     assert agent.model_cfg == model
 
 
-@pytest.mark.parametrize("name,margin", [(None, 0), ("compact_seed0_border", 0),
+@pytest.mark.parametrize("name,margin", [(None, 12), ("compact_seed0_border", 0),
                                          ("compact_seed0_border", 12)])
 def test_eval_without_checkpoint_uses_the_shipped_policy_and_grasps_an_isolated_cube(tmp_path,
                                                                                      name, margin):
-    """The regression guard, for the default policy (no checkpoint given) and, by name, the
+    """The regression guard, for the default policy (no checkpoint given, the default preset's
+    12-pixel view margin) and, by name, the
     fine-tuned one with the options it is evaluated with; with a view margin, on heightmaps
     2.4 cm wider on every side, every action stays inside the workspace."""
     case = tmp_path / "one_cube.txt"
@@ -100,7 +101,8 @@ def test_shipped_policy_records_its_training_primitives_so_eval_names_changes():
         recorded = yaml.safe_load(f)["primitives"]
     assert {k: trained[k] for k in recorded} == recorded  # copied from the run, nothing lost
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        default = OmegaConf.to_container(compose("eval").primitives, resolve=True)
+        default = OmegaConf.to_container(compose("eval", overrides=["preset=paper"])
+                                          .primitives, resolve=True)
         soft = OmegaConf.to_container(compose("eval", overrides=["primitives=landing_soft"])
                                       .primitives, resolve=True)
     assert primitives_unlike_training(path, default) == {}

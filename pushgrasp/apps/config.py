@@ -146,6 +146,19 @@ class TrainAppConfig:
 SELECTION_RULES = ("edge_first_pixels", "edge_first_bonus", "no_change_skip_pixels")
 
 
+# the keys a preset (conf/preset) governs: an override of one of them is named in the report
+PRESET_KEYS = ("checkpoint", "primitives", "workcell", *SELECTION_RULES, "learn_online",
+               "online_learning_rate", "max_failures")
+
+
+@dataclass
+class PresetConfig:
+    """The named evaluation configuration (the hydra group ``preset``, ``conf/preset/*.yaml``)."""
+
+    name: str = MISSING  # paper | recommended
+    chosen_on: str = ""  # what the preset's settings were chosen on
+
+
 @dataclass
 class EvalAppConfig:
     """``pushgrasp-eval`` (``conf/eval.yaml``)."""
@@ -188,6 +201,7 @@ class EvalAppConfig:
     verbose: bool = False  # a user's mistake shows its traceback too
     workers: int = 0  # 0: one process; N > 0: the runs spread over N Ray workers
     ray: RayConfig = field(default_factory=RayConfig)  # workers > 0: where Ray runs
+    preset: PresetConfig = MISSING  # set by the preset group (default: recommended)
 
 
 @dataclass

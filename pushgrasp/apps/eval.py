@@ -56,6 +56,8 @@ from pushgrasp.apps.build import (
 )
 from pushgrasp.apps.cli import exit_on_user_error, hydra_app
 from pushgrasp.apps.config import (
+    CONFIG_MODULE,
+    PRESET_KEYS,
     changed_leaves,
     evaluation_settings_changed,
     register,
@@ -285,8 +287,12 @@ def _model_name(cfg: DictConfig, policy: Policy) -> str:
     return str(OmegaConf.select(cfg, "model.name"))
 
 
-def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
+def evaluate(cfg: DictConfig, policy: Policy, out_dir: str,
+             preset: dict[str, Any] | None = None) -> dict[str, str]:
     """Run every scenario of ``cfg``, write the episode log and the report; return the paths.
+
+    ``preset`` (``run_eval``'s: the preset's name, what it was chosen on, what it sets beside the
+    paper's protocol and the overrides given against it) heads the report.
 
     ``workers=N > 0`` spreads the runs over N Ray workers (``pushgrasp.distributed``), each
     with its own world and a copy of ``policy``; the files written are the same.
@@ -338,7 +344,8 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
             cell.disconnect()
         if pool is not None:
             pool.close()
-    meta = {"checkpoint": os.path.abspath(str(cfg.checkpoint)),
+    meta = {**({"preset": preset} if preset else {}),
+            "checkpoint": os.path.abspath(str(cfg.checkpoint)),
             "training_iterations": checkpoint_iterations(str(cfg.checkpoint)),
             "fine_tuned_from": fine_tuned_from(str(cfg.checkpoint)),
             "robot": robot_backend(cfg), "robot_changed": robot_changed(cfg),
@@ -484,14 +491,60 @@ def merged_model_config(cfg: DictConfig) -> DictConfig:
     return cfg
 
 
+def compose_preset(name: str) -> DictConfig:
+    """The eval config that ``preset=<name>`` alone composes (no other override)."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():  # inside a Hydra app (or a test's compose)
+        return compose("eval", overrides=[f"preset={name}"])
+    with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
+        return compose("eval", overrides=[f"preset={name}"])
+
+
+def _preset_leaves(cfg: DictConfig) -> dict[str, Any]:
+    return {k: OmegaConf.to_container(v, resolve=True, enum_to_str=True)
+            if OmegaConf.is_config(v) else v for k, v in cfg.items() if k in PRESET_KEYS}
+
+
+def preset_overrides(cfg: DictConfig) -> dict[str, Any]:
+    """The keys the preset governs (``config.PRESET_KEYS``, dotted) that ``cfg`` sets otherwise
+    than its preset alone does: the overrides a report must name beside the preset."""
+    alone = compose_preset(str(cfg.preset.name))
+    return changed_leaves(_preset_leaves(cfg), _preset_leaves(alone))
+
+
+def preset_departures(name: str) -> dict[str, Any]:
+    """What preset ``name`` sets otherwise than ``preset=paper`` (dotted keys): none for paper."""
+    return changed_leaves(_preset_leaves(compose_preset(name)),
+                          _preset_leaves(compose_preset("paper")))
+
+
+def announce_preset(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Print the evaluation's first line: its preset, what that sets beside the paper's protocol,
+    and the overrides given against it; return (departures, overrides)."""
+    name = str(cfg.preset.name)
+    departures, overrides = preset_departures(name), preset_overrides(cfg)
+    sets = (", ".join(f"{k}={v}" for k, v in departures.items()) if departures
+            else "the paper's primitives, selection and protocol")
+    line = f"[eval] preset={name}: {sets} (chosen on: {cfg.preset.chosen_on})"
+    if overrides:
+        line += "; overridden: " + ", ".join(f"{k}={v}" for k, v in overrides.items())
+    print(line, flush=True)
+    return departures, overrides
+
+
 def run_eval(cfg: DictConfig, out_dir: str) -> dict[str, str]:
     """Load the checkpoint's policy and evaluate it; return the written paths."""
 
+    departures, overrides = announce_preset(cfg)
+    preset = {"name": str(cfg.preset.name), "chosen_on": str(cfg.preset.chosen_on),
+              "departures": departures, "overrides": overrides}
     cfg = with_shipped_policy(cfg)
     cfg = merged_model_config(cfg)
     t0 = time.perf_counter()
     policy = greedy_policy(cfg)
-    paths = evaluate(cfg, policy, out_dir)
+    paths = evaluate(cfg, policy, out_dir, preset)
     print(f"[eval] {time.perf_counter() - t0:.0f} s; report: {os.path.abspath(paths['markdown'])}")
     return paths
 

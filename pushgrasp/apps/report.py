@@ -126,7 +126,7 @@ def _fine_tuning(meta: Mapping[str, Any], iterations: int | None) -> str:
 def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, Any],
                     max_failures: int = 10, max_actions: int | None = None) -> str:
     """The text of ``report.md``."""
-    lines = ["# pushgrasp evaluation report", ""]
+    lines = ["# pushgrasp evaluation report", "", *preset_lines(meta.get("preset"))]
     for key in ("checkpoint", "training_iterations", "robot", "model", "runs_per_scenario",
                 "learn_online", "seed", "date"):
         if key in meta:
@@ -171,6 +171,20 @@ def markdown_report(metrics: Mapping[str, ScenarioMetrics], meta: Mapping[str, A
     lines.append(DEFINITIONS.format(max_failures=max_failures,
                                     max_actions=max_actions if max_actions else "no limit of"))
     return "\n".join(lines)
+
+
+def preset_lines(preset: Mapping[str, Any] | None) -> list[str]:
+    """The header lines naming the evaluation's preset and any override given against it."""
+    if not preset:
+        return []
+    sets = preset.get("departures") or {}
+    what = (", ".join(f"`{k}={v}`" for k, v in sets.items()) if sets
+            else "the paper's primitives, selection and protocol")
+    lines = [f"- preset: `{preset['name']}` ({what}; chosen on: {preset.get('chosen_on', '')})"]
+    if preset.get("overrides"):
+        lines.append("- overriding the preset: "
+                     + ", ".join(f"`{k}={v}`" for k, v in preset["overrides"].items()))
+    return lines
 
 
 def vpg_table(metrics: Mapping[str, ScenarioMetrics]) -> list[str]:

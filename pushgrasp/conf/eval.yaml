@@ -1,5 +1,6 @@
 # pushgrasp-eval: the paper's evaluation protocol (section 3.4.7, Tables 2-4).
-#   pushgrasp-eval                                                 # the shipped policy, every scenario
+#   pushgrasp-eval                                  # preset=recommended: the shipped policy, every scenario
+#   pushgrasp-eval preset=paper                     # the paper's primitives, selection and protocol
 #   pushgrasp-eval checkpoint=runs/train/<run>                     # every scenario, 30 runs each
 #   pushgrasp-eval checkpoint=<ckpt.pt> scenarios=[challenging/00] runs=5
 #   pushgrasp-eval checkpoint=<ckpt.pt> scenario=file scenario.testcase=/path/case.txt
@@ -13,6 +14,7 @@ defaults:
   - model: paper
   - scenario: null
   - _self_
+  - preset: recommended   # conf/preset: recommended | paper (after _self_: the preset's values win)
 
 checkpoint: null   # null: the shipped policy (pushgrasp/models/compact_seed0.pt)
 scenarios: [random26, challenging/00, challenging/01, challenging/02, novel/00, novel/01, novel/02]
