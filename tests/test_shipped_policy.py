@@ -96,7 +96,7 @@ def test_shipped_policy_records_its_training_primitives_so_eval_names_changes():
     path = shipped_policy_path()
     trained = training_primitives(path)
     run = os.path.join(os.path.dirname(__file__), "..", "docs", "results", "train_logs",
-                       "s2_f0.config.yaml")
+                       "shipped_recipe_seed0.config.yaml")
     with open(run) as f:
         recorded = yaml.safe_load(f)["primitives"]
     assert {k: trained[k] for k in recorded} == recorded  # copied from the run, nothing lost

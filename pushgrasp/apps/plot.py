@@ -103,7 +103,7 @@ def find_logs(path: str) -> list[str]:
 def run_label(log_path: str) -> str:
     """A log named as a run writes it (``log.jsonl``...): the run's ablation name from its
     ``config.yaml``, else the run folder's name; any other log file: its own name, less the
-    suffix (``s2_f0.jsonl.gz`` -> ``s2_f0``)."""
+    suffix (``shipped_recipe_seed0.jsonl.gz`` -> ``shipped_recipe_seed0``)."""
     name = os.path.basename(log_path)
     if name not in LOG_NAMES:
         for suffix in sorted(LOG_SUFFIXES, key=len, reverse=True):
