@@ -30,7 +30,7 @@ class PrimitiveConfig:
     # The fingertips go this far below the surface point. The paper says 3 cm; 3.6 cm is the
     # default because at 3 cm the pads pinch a round body of 6-7 cm (the lying bottle) 2 mm
     # above its widest point and it is squeezed out on the way home: measured over 126 isolated
-    # grasps of the 17 shapes, 7 dropped at 3 cm, 2 at 3.6 cm (docs/EXPERIMENTS.md). 0.03 is the
+    # grasps of the 17 shapes, 7 dropped at 3 cm, 2 at 3.6 cm (docs/experiments). 0.03 is the
     # paper's value.
     grasp_depth: float = 0.036
     # Lowest fingertip height of a grasp. VPG stops its RG2 tip point 2 cm above the table, but
@@ -43,7 +43,7 @@ class PrimitiveConfig:
     # "full": open to ``grasp_width`` (the paper: fully) before every grasp. "fit": the workcell
     # opens just wide enough that both pads come down clear of what the heightmap shows above
     # the fingertips, plus ``grasp_clearance`` (perception.grasp_opening; fully open if no
-    # opening is clear). Not the paper's: docs/EXPERIMENTS.md section 13.
+    # opening is clear). Not the paper's: docs/experiments/grasp_primitive.md section 13.
     grasp_opening: str = "full"
     # "any": the agent's greedy grasp is the best Q (the paper). "clear": the best of the 300
     # highest-Q grasps whose pads can land clear (perception.grasp_opening.clear_opening), the
@@ -51,19 +51,19 @@ class PrimitiveConfig:
     # comes down on something (perception.grasp_opening.encloses_something). "centred": ...
     # and on something on both sides of the grasp point across the jaw (the object spans the
     # grasp point rather than lying beside it). The labels' argmax takes the same check. Not
-    # the paper's: docs/EXPERIMENTS.md sections 13-15.
+    # the paper's: docs/experiments/grasp_primitive.md sections 13-15.
     grasp_landing: str = "any"
     grasp_clearance: float = 0.01  # m added to each side of a fitted opening while it stays clear
     # With a fitted opening or a landing check: a grasp point that walls surround (the floor of
     # an open cup, the hole of a roll of tape) opens past them, as the paper's fully open jaw
     # does, instead of closing on the floor (perception.grasp_opening.surrounded); the landing
     # check counts such a grasp as enclosing and centred. Not the paper's (which always opens
-    # fully): docs/EXPERIMENTS.md section 26.
+    # fully): docs/experiments/grasp_primitive.md section 26.
     grasp_straddle: bool = False
     # With a landing check: skip a grasp whose jaw lies along a wall at most this thick (m):
     # through the grasp point the object runs no wider across the jaw, and farther along it
     # (perception.grasp_opening.along_thin_wall; a cup's rim with the jaw along the rim slips).
-    # None: no such check (the paper). docs/EXPERIMENTS.md section 26.
+    # None: no such check (the paper). docs/experiments/grasp_primitive.md section 26.
     grasp_wall_thickness: float | None = None
     finger_thickness: float = 0.010  # m, an RG2 pad along the jaw axis (the fitted opening)
     finger_width: float = 0.020  # m, an RG2 pad across the jaw axis

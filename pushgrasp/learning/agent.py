@@ -22,7 +22,7 @@
   ``action_mask: objects`` (an option; the paper lets every pixel compete) restricts the argmax
   of selection and of the labels to pixels near an object, as SPOT (the paper's ref. [11])
   masks its actions: the measured failure it removes is the grasp aimed at bare table, half of
-  all failed grasps of an unmasked run (docs/EXPERIMENTS.md). ``edge_first_pixels`` (an
+  all failed grasps of an unmasked run (docs/experiments/README.md). ``edge_first_pixels`` (an
   option, selection only) takes a grasp on an object at the heightmap's border before the
   greedy one (:meth:`Agent.edge_first`); the labels keep eq. 34's greedy action.
   ``no_change_skip_pixels`` (an option, selection only) does not repeat an action that failed
@@ -388,8 +388,8 @@ class Agent:
         changed nothing since the last change (:meth:`note_outcome`): the same primitive within
         that many pixels (Chebyshev) and :meth:`_skipped_rotations`. The scene is as it was, so
         the same action would fail again (in the logs of held-out runs, 2-6 % of such repeats
-        succeeded; docs/EXPERIMENTS.md section 25). None when the rule is off, nothing is
-        remembered, or it would leave no action at all (then the plain masks apply)."""
+        succeeded; docs/experiments/selection_rules.md section 25). None when the rule is off,
+        nothing is remembered, or it would leave no action at all (then the plain masks apply)."""
         s = self.cfg.no_change_skip_pixels
         if s <= 0 or not self.no_change_skip:
             return None

@@ -24,7 +24,7 @@ Choices where the paper is silent or ambiguous (each is a config key):
 - ``lr_decay_at`` empty (the paper keeps the learning rate constant): an option that multiplies
   the learning rate by ``lr_decay_factor`` at each listed optimiser step (the trainer takes one
   step per iteration, so these are iterations), against the late oscillation of
-  docs/EXPERIMENTS.md.
+  docs/experiments/README.md.
 """
 
 from __future__ import annotations
@@ -142,7 +142,7 @@ class AgentConfig:
     push_reward: float = 0.5  # eq. 43
     # what an action earns when it moved an object out of the workspace (pushed, knocked or
     # thrown out, not lifted): None (the paper: eqs 42-45 as for any action) | a number, e.g.
-    # -0.5 (a departure: losing an object costs; see docs/EXPERIMENTS.md section 20)
+    # -0.5 (a departure: losing an object costs; see docs/experiments/training_recipe.md section 20)
     lost_object_reward: float | None = None
     bootstrap_on_reset: bool = False  # False: y = r when the scene is reset after the action
     # future term of the label: target_max (eq. 34: max_a Q_target(s', a)) | double (Q_target at
@@ -161,14 +161,16 @@ class AgentConfig:
     # selection only, labels unchanged: the best grasp centred on an object pixel within
     # edge_first_pixels of the workspace's border is taken instead of the greedy action when its
     # Q is at most edge_first_bonus below it, so objects at the edge are cleared before a grasp
-    # next to them can knock them out; 0 = off (the paper; docs/EXPERIMENTS.md section 21)
+    # next to them can knock them out; 0 = off (the paper;
+    # docs/experiments/selection_rules.md section 21)
     edge_first_pixels: int = 0
     edge_first_bonus: float = 0.5
     # selection only, labels unchanged: after an action that failed and changed nothing (a grasp
     # that held nothing, a push or refused action after which no change was detected), the same
     # primitive within no_change_skip_pixels of its pixel (Chebyshev) and one rotation step of it
     # (a grasp: also the same jaw line 180 degrees apart) is not chosen again until a change is
-    # detected or the scene is reset; 0 = off (the paper; docs/EXPERIMENTS.md section 25)
+    # detected or the scene is reset; 0 = off (the paper;
+    # docs/experiments/selection_rules.md section 25)
     no_change_skip_pixels: int = 0
     # step schedule: lr * lr_decay_factor^(number of entries <= optimiser steps taken); [] = the
     # paper's constant rate

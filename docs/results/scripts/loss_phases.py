@@ -5,7 +5,7 @@ Runs the evaluation as given (``python docs/results/scripts/loss_phases.py check
 prints one ``LOSS`` line: the action, the lost object and its shape, where it was and where it
 ended, and how far it moved in each phase of the action (approach, descend, close, lift, home for a
 grasp; approach, descend, stroke, rise, home for a push), from snapshots of every object's position
-taken after each arm motion and each gripper close. A measurement aid for docs/EXPERIMENTS.md
+taken after each arm motion and each gripper close. A measurement aid for docs/experiments/README.md
 section 23; it changes nothing the evaluation does.
 """
 import sys

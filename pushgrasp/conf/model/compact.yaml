@@ -1,7 +1,7 @@
 # The preset of the shipped policy: the paper's structure (per primitive a colour and a depth
 # trunk, concatenation, two BN-ReLU-conv blocks, bilinear upsampling, 36 rotations in one batch)
 # with a four-layer dilated FCN trunk at stride 4: 40 x 40 cells of 1.6 cm, each seeing 22 cm.
-# Trainable on a 2-core CPU (docs/EXPERIMENTS.md gives the measurements behind it). Mirrors
+# Trainable on a 2-core CPU (docs/experiments/README.md gives the measurements behind it). Mirrors
 # pushgrasp.learning.config.ModelConfig.
 name: compact
 trunk: light

@@ -1,4 +1,4 @@
-# The paper's primitives with a grasp planner's finger check (docs/EXPERIMENTS.md section 14):
+# The paper's primitives with a grasp planner's finger check (docs/experiments/grasp_primitive.md section 14):
 # the jaw opens just wide enough that both RG2 pads land clear of the heightmap, and the agent's
 # greedy grasp is the best of its 300 highest-Q grasps whose pads land clear and whose centre
 # line comes down on something (the labels' future term ranges over the same grasps).

@@ -4,7 +4,7 @@
 # ring, is refused. Chosen on held-out novel objects (scenario=heldout_novel: shapes in no test
 # case; seeds 1000-4000, 30 runs each: 90.0 % completion, 66.4 % grasp success over the 120
 # runs against 85.8 % / 58.5 % for landing_soft and 79.2 % / 48.1 % with the paper's
-# primitives; docs/EXPERIMENTS.md section 16). On held-out random26 blocks it completes fewer
+# primitives; docs/experiments/grasp_primitive.md section 16). On held-out random26 blocks it completes fewer
 # runs than landing_soft (73.3 % over seeds 1000-4000, 120 runs, against 79.2 %): a preset for
 # objects other than blocks; landing_soft stays the one for block clutter.
 # Not the paper's.

@@ -75,7 +75,7 @@ class GripperConfig:
     # the servo reach max_force (servo_lead * FINGER_SERVO_KP >= 1.2 max_force). 0: the
     # commanded gap ramps to closed behind a blocked finger, which then springs the whole way
     # shut at the force limit and flings the slipping object (measured: 39 of 480 off-centre
-    # grasps threw an object > 10 cm, 11 with 0.012; docs/EXPERIMENTS.md section 10).
+    # grasps threw an object > 10 cm, 11 with 0.012; docs/experiments/lost_objects.md section 10).
     servo_lead: float = 0.012
     finger_friction: float = 1.0  # sliding friction of the finger pads
     detect_width: float = 0.005  # m: a closed gap above this means an object is between the pads
@@ -113,7 +113,8 @@ class SceneConfig:
     settle_max_time: float = 8.0  # s simulated at most (dense piles can creep for 4-6 s)
     # m: an object counts as out of the workspace once its centre lies this far outside the box
     # (0: as soon as it crosses the edge); 0.01 keeps an object that is still half in the
-    # heightmap in play, as VPG, which ends a run from the heightmap, would (EXPERIMENTS.md 11)
+    # heightmap in play, as VPG, which ends a run from the heightmap, would
+    # (docs/experiments/lost_objects.md section 11)
     out_margin: float = 0.0
     lifted_height: float = 0.08  # m above the table: an object this high is "lifted" (removed)
     fault_speed: float = 10.0  # m/s: an object faster than this is an exploding simulation
