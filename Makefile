@@ -1,4 +1,6 @@
-# Two commands a new user needs: `make demo` and `make test`. Both create .venv on first use.
+# Two commands a new user needs: `make demo` and `make test`. Both create .venv on first use;
+# `make test` first installs the system libraries the extras load (root with apt), or prints the
+# one command that does.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.pushgrasp-installed
@@ -7,7 +9,12 @@ STAMP := $(VENV)/.pushgrasp-installed
 TORCH ?=
 TORCH_CPU_INDEX := https://download.pytorch.org/whl/cpu
 
-.PHONY: demo test lint bench install clean
+.PHONY: demo test lint bench install clean system-libs
+
+# system library (as ldconfig lists it) -> the Debian/Ubuntu package that provides it:
+# pyrealsense2 (test extra) loads libusb-1.0; MuJoCo renders headless through EGL
+SYSTEM_LIBS := libusb-1.0.so.0=libusb-1.0-0 libEGL.so.1=libegl1 libGL.so.1=libgl1
+LDCONFIG ?= $(shell command -v ldconfig || echo /sbin/ldconfig)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -21,7 +28,19 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m pushgrasp.apps.demo
 
-test: $(STAMP)
+system-libs:
+	@missing=""; for pair in $(SYSTEM_LIBS); do \
+	  $(LDCONFIG) -p 2>/dev/null | grep -q "$${pair%%=*}" || missing="$$missing $${pair#*=}"; \
+	done; \
+	if [ -z "$$missing" ]; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "installing system libraries:$$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq$$missing; \
+	else \
+	  echo "missing system libraries; install them with: sudo apt-get install -y$$missing"; \
+	fi
+
+test: $(STAMP) system-libs
 	$(PY) -m pytest -q tests
 
 lint: $(STAMP)

@@ -39,3 +39,15 @@ def ray_local():
     start_local(num_cpus=2)
     yield ray
     ray.shutdown()
+
+
+def pytest_sessionstart(session):
+    """Stop at once, with the one command to run, where MuJoCo's headless renderer (EGL, the
+    default ``MUJOCO_GL``) has no EGL library: every simulation test would fail otherwise."""
+    import ctypes.util
+    import os
+
+    if os.environ.get("MUJOCO_GL", "egl") == "egl" and ctypes.util.find_library("EGL") is None:
+        pytest.exit("MuJoCo renders headless through EGL and libEGL.so.1 is missing: install it "
+                    "with `sudo apt-get install -y libegl1 libgl1` (make test does it as root)",
+                    returncode=1)

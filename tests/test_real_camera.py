@@ -206,7 +206,12 @@ def _realsense():
     if importlib.util.find_spec("pyrealsense2") is None:
         pytest.skip("pyrealsense2 is not installed: PyPI has no wheel for this platform, so the "
                     "RealSense SDK tests are skipped")
-    import pyrealsense2  # an ImportError here (e.g. libusb-1.0 missing) fails the test
+    try:
+        import pyrealsense2
+    except ImportError as exc:  # the wheel is there, a system library it loads is not
+        pytest.fail(f"pyrealsense2 is installed but cannot load ({exc}): install its system "
+                    "library with `sudo apt-get install -y libusb-1.0-0` (make test does it as "
+                    "root)", pytrace=False)
     return pyrealsense2
 
 
