@@ -1,8 +1,8 @@
 """The tabletop workspace: a box in the robot base frame and its heightmap pixel grid.
 
-Convention (ARCHITECTURE.md): 0.448 m x 0.448 m at 0.002 m/pixel -> 224 x 224; row index follows
-y, column index follows x; heights are metres above the table surface. Pixel (row, col) covers
-``[x_min + col*res, x_min + (col+1)*res) x [y_min + row*res, y_min + (row+1)*res)``, and its
+Convention (docs/ARCHITECTURE.md): 0.448 m x 0.448 m at 0.002 m/pixel -> 224 x 224; row index
+follows y, column index follows x; heights are metres above the table surface. Pixel (row, col)
+covers ``[x_min + col*res, x_min + (col+1)*res) x [y_min + row*res, y_min + (row+1)*res)``, and its
 centre is the point a primitive acts on.
 
 The default box is VPG's (robot base on the table, workspace in front of it along -x), so test

@@ -1,4 +1,4 @@
-"""Test-session setup shared by every test module."""
+"""Setup shared by every test module."""
 
 import gc
 import threading
@@ -41,7 +41,7 @@ def ray_local():
     ray.shutdown()
 
 
-def pytest_sessionstart(session):
+def pytest_sessionstart():
     """Stop at once, with the one command to run, where MuJoCo's headless renderer (EGL, the
     default ``MUJOCO_GL``) has no EGL library: every simulation test would fail otherwise."""
     import ctypes.util

@@ -2,7 +2,7 @@
 
 Torch's first optimiser imports triton, whose LLVM crashes the process if Mesa's EGL renderer
 loaded first; the simulated camera preloads triton before its first EGL context. A fresh
-interpreter is needed, since the test session may have imported triton already.
+interpreter is needed, since the pytest process may have imported triton already.
 """
 
 import subprocess

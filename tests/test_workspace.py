@@ -1,4 +1,4 @@
-"""The workspace grid (ARCHITECTURE.md): 224 x 224 at 2 mm, row follows y, col follows x."""
+"""The workspace grid (docs/ARCHITECTURE.md): 224 x 224 at 2 mm, row follows y, col follows x."""
 
 import numpy as np
 import pytest

@@ -3,7 +3,7 @@
 Everything above ``hal/`` (``control``, ``perception``, ``workcell``, ``learning``) speaks only to
 these classes, so a real robot is a config change, never a code change.
 
-Conventions (ARCHITECTURE.md): SI units; the robot frame is the UR controller's ``base`` frame
+Conventions (docs/ARCHITECTURE.md): SI units; the robot frame is the UR controller's ``base`` frame
 (URDF ``base``); poses are float64 4x4 homogeneous matrices; joint vectors have shape (6,).
 
 Devices are context managers::
