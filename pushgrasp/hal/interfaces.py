@@ -5,7 +5,7 @@ these classes, so a real robot is a config change, never a code change: the devi
 ``Gripper``, ``Camera``), the data they exchange, and the ``Scene`` protocol of a simulated
 cell's objects (the real cell has none: its operator spreads the objects).
 
-Conventions (ARCHITECTURE.md): SI units; the robot frame is the UR controller's ``base`` frame
+Conventions (docs/ARCHITECTURE.md): SI units; the robot frame is the UR controller's ``base`` frame
 (URDF ``base``); poses are float64 4x4 homogeneous matrices; joint vectors have shape (6,).
 
 Devices are context managers::

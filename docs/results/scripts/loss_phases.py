@@ -5,9 +5,10 @@ Runs the evaluation as given (``python docs/results/scripts/loss_phases.py check
 prints one ``LOSS`` line: the action, the lost object and its shape, where it was and where it
 ended, and how far it moved in each phase of the action (approach, descend, close, lift, home for a
 grasp; approach, descend, stroke, rise, home for a push), from snapshots of every object's position
-taken after each arm motion and each gripper close. A measurement aid for docs/EXPERIMENTS.md
-section 23; it changes nothing the evaluation does: it listens to the workcell's actions
-(``Workcell.action_listeners``) and the simulated devices' commands (``motion_listeners``).
+taken after each arm motion and each gripper close. A measurement aid for
+docs/experiments/lost_objects.md; it changes nothing the evaluation does: it listens to the
+workcell's actions (``Workcell.action_listeners``) and the simulated devices' commands
+(``motion_listeners``).
 """
 import sys
 
