@@ -20,8 +20,8 @@ directly), never the current directory; its path is printed. Gzipped logs (``.js
 
 ``--table`` also prints, as Markdown, each run's rate over the last ``window`` grasps at every
 ``--marks`` iteration, its peak, and its success over *every* grasp of its last ``--late``
-iterations (850-1000 grasps in 1000 iterations of the shipped recipe, so a steadier figure
-than one window's end); runs that share a label are taken as seeds of one method (one arm of
+iterations (many more grasps than one window holds, so a steadier figure than the window's
+end); runs that share a label are taken as seeds of one method (one arm of
 Fig. 14) and get a second table with the mean and range of those figures over their seeds.
 """
 
@@ -262,7 +262,8 @@ def default_out(path: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="pushgrasp-plot", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="pushgrasp-plot",
+                                 description=(__doc__ or "").split("\n")[0])
     ap.add_argument("paths", nargs="+", help="training logs, run dirs or multirun dirs")
     ap.add_argument("--window", type=int, default=200, help="moving window, in grasp attempts")
     ap.add_argument("--labels", nargs="*", help="one label per run, in the order found")
