@@ -25,7 +25,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q tests
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check pushgrasp tests docs/results/scripts
+	$(VENV)/bin/ruff check pushgrasp tests docs/results/scripts examples
 
 bench: $(STAMP)
 	$(VENV)/bin/pushgrasp-bench suite=all

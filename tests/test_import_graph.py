@@ -20,7 +20,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pushgrasp"
 
 FLOORS: list[tuple[str, ...]] = [
     ("bench",),
-    ("apps",),
+    ("apps", "envs"),  # envs builds its cell with apps.build
     ("distributed",),
     ("learning",),
     ("workcell",),

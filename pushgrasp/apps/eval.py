@@ -224,18 +224,26 @@ class RunRecord:
     frames: list[np.ndarray]
 
 
-def evaluate_run(cfg: DictConfig, cell: Workcell, base_case: list | None, sc: Any, name: str,
-                 run: int, policy: Policy, change_fn: Callable) -> RunRecord:
-    """Run ``run`` of a scenario, from its seed ``(seed, run)`` alone: the same episode in any
-    process, after any earlier run."""
-    cell.rng = np.random.default_rng([int(cfg.seed), run])
-    reset = getattr(policy, "reset", None)
-    if reset is not None:  # no memory of the last run (online learning: its trained weights)
-        reset()
+def start_run(cfg: DictConfig, cell: Workcell, base_case: list | None,
+              rng: np.random.Generator) -> None:
+    """Reset ``cell`` to the start of a run drawn from ``rng``: the test case ``base_case``
+    jittered (``testcase_jitter_*``), or a drop of random blocks (also the environment's
+    ``reset``, ``pushgrasp.envs``)."""
+    cell.rng = rng
     if base_case is not None:
         cell.testcase = jittered(base_case, cell.rng, float(cfg.testcase_jitter_position),
                                  float(cfg.testcase_jitter_yaw))
     cell.reset()
+
+
+def evaluate_run(cfg: DictConfig, cell: Workcell, base_case: list | None, sc: Any, name: str,
+                 run: int, policy: Policy, change_fn: Callable) -> RunRecord:
+    """Run ``run`` of a scenario, from its seed ``(seed, run)`` alone: the same episode in any
+    process, after any earlier run."""
+    reset = getattr(policy, "reset", None)
+    if reset is not None:  # no memory of the last run (online learning: its trained weights)
+        reset()
+    start_run(cfg, cell, base_case, np.random.default_rng([int(cfg.seed), run]))
     record = run == 0 and (int(cfg.qmap_pngs) > 0 or bool(cfg.video))
     qmaps: list[tuple[str, np.ndarray]] = []
     frames: list[np.ndarray] = []
