@@ -117,6 +117,16 @@ class ScenarioConfig:
 
 
 @dataclass
+class LoggerConfig:
+    """``logger:``: extra views of a run's logs (the JSONL logs are always written)."""
+
+    # TensorBoard event files under <run dir>/tb (apps.tensorboard; pip install
+    # 'pushgrasp[tensorboard]')
+    tensorboard: bool = False
+    qmap_images: bool = False  # evaluation: the Q map of each run's first decision as an image
+
+
+@dataclass
 class TrainAppConfig:
     """``pushgrasp-train`` (``conf/train.yaml``)."""
 
@@ -132,6 +142,7 @@ class TrainAppConfig:
     workcell: WorkcellConfig = field(default_factory=WorkcellConfig)
     ray: RayConfig = field(default_factory=RayConfig)  # trainer.actors > 0: where Ray runs
     learner: LearnerConfig = field(default_factory=LearnerConfig)  # trainer.actors > 0 only
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
     iterations: int = 3000  # the paper's training length (section 3.4.6)
     seed: int = 0
     resume: bool = False  # continue the run in run_dir (default: the latest under runs/train)
@@ -188,6 +199,7 @@ class EvalAppConfig:
     verbose: bool = False  # a user's mistake shows its traceback too
     workers: int = 0  # 0: one process; N > 0: the runs spread over N Ray workers
     ray: RayConfig = field(default_factory=RayConfig)  # workers > 0: where Ray runs
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
 
 
 @dataclass

@@ -71,6 +71,7 @@ from pushgrasp.apps.report import (
     write_png,
     write_report,
 )
+from pushgrasp.apps.tensorboard import EvaluationBoard, require_tensorboard
 from pushgrasp.learning.metrics import Step, end_of_run, scenario_metrics, summarize_run
 from pushgrasp.workcell import Workcell, view_geometry
 
@@ -222,6 +223,7 @@ class RunRecord:
     n_objects: int
     qmaps: list[tuple[str, np.ndarray]]  # (path relative to the output directory, RGB image)
     frames: list[np.ndarray]
+    first_qmap: np.ndarray | None = None  # logger.qmap_images: the first decision's Q map
 
 
 def start_run(cfg: DictConfig, cell: Workcell, base_case: list | None,
@@ -244,14 +246,20 @@ def evaluate_run(cfg: DictConfig, cell: Workcell, base_case: list | None, sc: An
     if reset is not None:  # no memory of the last run (online learning: its trained weights)
         reset()
     start_run(cfg, cell, base_case, np.random.default_rng([int(cfg.seed), run]))
-    record = run == 0 and (int(cfg.qmap_pngs) > 0 or bool(cfg.video))
+    board_qmap = bool(cfg.logger.tensorboard and cfg.logger.qmap_images)
+    record = board_qmap or run == 0 and (int(cfg.qmap_pngs) > 0 or bool(cfg.video))
     qmaps: list[tuple[str, np.ndarray]] = []
     frames: list[np.ndarray] = []
+    first: list[np.ndarray] = []
 
     def on_step(row, hm, decision):
         if decision.grasp_q is None and decision.push_q is None:
             return
         img = qmap_image(hm.color, decision.push_q, decision.grasp_q, decision.action)
+        if board_qmap and not first:
+            first.append(img)
+        if run != 0:
+            return
         if len(qmaps) < int(cfg.qmap_pngs):
             qmaps.append((os.path.join("qmaps", f"{safe_name(name)}_run00_step"
                                        f"{row['step']:03d}_{row['primitive']}.png"), img))
@@ -260,7 +268,7 @@ def evaluate_run(cfg: DictConfig, cell: Workcell, base_case: list | None, sc: An
 
     rows, n_obj = run_episode(cell, policy, change_fn, int(sc.n_objects), int(cfg.max_failures),
                               int(cfg.max_actions), on_step if record else None)
-    return RunRecord(rows, n_obj, qmaps, frames)
+    return RunRecord(rows, n_obj, qmaps, frames, first[0] if first else None)
 
 
 class EvalRunner:
@@ -323,6 +331,8 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
     else:
         world = build_world(cfg, int(cfg.seed))  # one world for every scenario (building costs s)
     change_fn = _change_fn(cfg)
+    board = EvaluationBoard(out_dir, checkpoint_iterations(str(cfg.checkpoint))
+                            if cfg.checkpoint else None) if cfg.logger.tensorboard else None
     log = JsonlWriter(os.path.join(out_dir, "episodes.jsonl"))
     metrics, per_run, images = {}, {}, []
     cell = None
@@ -337,11 +347,15 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
                 base_case = list(cell.testcase) if cell.testcase is not None else None
                 records = (evaluate_run(cfg, cell, base_case, sc, name, run, policy, change_fn)
                            for run in range(runs))
-            results = _collect(cfg, records, name, out_dir, log, images)
+            results = _collect(cfg, records, name, out_dir, log, images, board)
             metrics[name] = scenario_metrics(results)
+            if board is not None:
+                board.scenario(name, metrics[name])
             per_run[name] = [dict(run=i, **r.as_dict()) for i, r in enumerate(results)]
     finally:
         log.close()
+        if board is not None:
+            board.close()
         if cell is not None:
             cell.disconnect()
         if pool is not None:
@@ -364,7 +378,7 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str) -> dict[str, str]:
 
 
 def _collect(cfg: DictConfig, records: Iterable[RunRecord], name: str, out_dir: str,
-             log: JsonlWriter, images: list[str]) -> list:
+             log: JsonlWriter, images: list[str], board: EvaluationBoard | None = None) -> list:
     """Log and summarise a scenario's runs in order; Q-map PNGs and the video come from run 0."""
     results, frames = [], []
     bar = _progress(cfg, int(cfg.runs), name)
@@ -377,6 +391,8 @@ def _collect(cfg: DictConfig, records: Iterable[RunRecord], name: str, out_dir: 
         res = summarize_run([Step.from_row(r) for r in rec.rows], rec.n_objects,
                             int(cfg.max_failures))
         results.append(res)
+        if board is not None:
+            board.run(name, run, res, rec.first_qmap)
         if bar is not None:
             bar.update(1)
             bar.set_postfix(completed=sum(r.completed for r in results), actions=res.actions)
@@ -495,6 +511,8 @@ def merged_model_config(cfg: DictConfig) -> DictConfig:
 def run_eval(cfg: DictConfig, out_dir: str) -> dict[str, str]:
     """Load the checkpoint's policy and evaluate it; return the written paths."""
 
+    if cfg.logger.tensorboard:  # a missing extra fails before anything is loaded
+        require_tensorboard()
     cfg = with_shipped_policy(cfg)
     cfg = merged_model_config(cfg)
     t0 = time.perf_counter()

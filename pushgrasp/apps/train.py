@@ -35,12 +35,13 @@ from omegaconf import DictConfig, OmegaConf
 from pushgrasp.apps.cli import hydra_app
 from pushgrasp.apps.config import flat_keys, register, to_objects
 from pushgrasp.apps.report import write_text
+from pushgrasp.apps.tensorboard import add_training_row, require_tensorboard, training_board
 
 register()
 
 LEARNING_SECTIONS = ("model", "ablation", "agent", "replay", "trainer")
 # keys a resumed run may take from the command line; every other key comes from its config.yaml
-RUN_CONTROL = ("iterations", "progress", "plot_every", "plot_window", "verbose")
+RUN_CONTROL = ("iterations", "progress", "plot_every", "plot_window", "verbose", "logger")
 
 
 class RunningStats:
@@ -62,6 +63,10 @@ class RunningStats:
     @staticmethod
     def _rate(d: deque) -> float:
         return sum(d) / len(d) if d else float("nan")
+
+    def rates(self) -> tuple[float, float]:
+        """(grasp, push) success over the window (nan before the first attempt)."""
+        return self._rate(self.grasps), self._rate(self.pushes)
 
     def postfix(self) -> dict[str, str]:
         return {"grasp": f"{self._rate(self.grasps):.2f}", "push": f"{self._rate(self.pushes):.2f}",
@@ -217,6 +222,8 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None,
         cfg = resumed_config(cfg, run_dir, overrides)
     os.makedirs(run_dir, exist_ok=True)
     lc = learning_config(cfg, run_dir)
+    if cfg.logger.tensorboard:  # a missing extra fails before anything is built
+        require_tensorboard()
     log = os.path.join(run_dir, f"log.{lc.trainer.log_format}")
     if not cfg.resume and os.path.isfile(log) and os.path.getsize(log) > 0:
         raise FileExistsError(f"{run_dir} already holds a training run; continue it with "
@@ -253,6 +260,7 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None,
     if os.path.isfile(trainer.log_path):  # resumed: the bar starts from the logged history
         for row in read_log(trainer.log_path):
             stats.add(row)
+    board = training_board(cfg, run_dir, trainer)
     total = int(cfg.iterations)
     bar = None
     if cfg.progress:
@@ -265,6 +273,8 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None,
         while trainer.iteration < total:
             row = trainer.step()
             stats.add(row)
+            if board is not None:
+                add_training_row(board, row, stats, trainer)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(stats.postfix())
@@ -275,6 +285,8 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None,
               f"pushgrasp-train resume=true run_dir={run_dir}", file=sys.stderr)
     finally:  # Ctrl-C or a crash: keep a checkpoint and the curves of what was done
         trainer.close()
+        if board is not None:
+            board.close()
         if workcell is not None:
             workcell.disconnect()
         if bar is not None:

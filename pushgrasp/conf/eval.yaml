@@ -38,6 +38,10 @@ ray:
   num_cpus: null
   cpus_per_actor: 1.0
 
+logger:
+  tensorboard: false   # true: each scenario's metrics as TensorBoard events under output_dir/tb
+  qmap_images: false   # ... and the Q map of each run's first decision
+
 workcell:
   push_finger_width: 0.02
   push_height_margin: 0.0

@@ -86,6 +86,10 @@ learner:
   stats_every: 30.0            # seconds between rows of throughput.jsonl
   max_failed_starts: 3
 
+# Extra views of the run (the JSONL log is always written).
+logger:
+  tensorboard: false   # true: TensorBoard events under run_dir/tb (pip install 'pushgrasp[tensorboard]')
+
 workcell:
   push_finger_width: 0.02
   push_height_margin: 0.0
