@@ -47,7 +47,7 @@ test: $(STAMP) system-libs
 # all of pushgrasp/); --pythonpath gives it this .venv, PYRIGHT_PYTHON_IGNORE_WARNINGS skips the
 # wrapper's look-up of a newer release on PyPI, so lint runs offline.
 lint: $(STAMP)
-	$(VENV)/bin/ruff check pushgrasp tests docs/results/scripts
+	$(VENV)/bin/ruff check pushgrasp tests docs/results/scripts examples
 	PYRIGHT_PYTHON_IGNORE_WARNINGS=1 $(VENV)/bin/pyright --pythonpath $(PY)
 
 bench: $(STAMP)
