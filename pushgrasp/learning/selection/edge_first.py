@@ -1,5 +1,6 @@
 """``agent.edge_first_pixels``: clear objects at the workspace's border first (an option,
-selection only; the labels keep eq. 34's greedy action; docs/experiments/selection_rules.md section 21).
+selection only; the labels keep eq. 34's greedy action; docs/experiments/selection_rules.md
+section 21).
 
 The best grasp centred on an object (a pixel above ``mask_height``) within ``pixels`` of the
 workspace's border (the heightmap's, inside any view margin), among those the other rules allow,

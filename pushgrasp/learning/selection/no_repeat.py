@@ -6,8 +6,8 @@ a push or a refused action that moved nothing), the greedy choice skips the same
 within ``pixels`` of its pixel (Chebyshev) and ``NO_CHANGE_SKIP_ROTATIONS`` rotation step of it
 (a grasp: also the same jaw line 180 degrees apart), until a change is detected or the scene is
 reset. The scene is as it was, so the same action would fail again (in the logs of held-out
-runs, 2-6 % of such repeats succeeded; docs/experiments/selection_rules.md section 25). Where it would leave no
-action at all, the other rules' candidates apply unchanged.
+runs, 2-6 % of such repeats succeeded; docs/experiments/selection_rules.md section 25). Where it
+would leave no action at all, the other rules' candidates apply unchanged.
 """
 
 from __future__ import annotations
