@@ -5,9 +5,9 @@ After an action that failed and after which no change was detected (a grasp that
 a push or a refused action that moved nothing), the greedy choice skips the same primitive
 within ``pixels`` of its pixel (Chebyshev) and ``NO_CHANGE_SKIP_ROTATIONS`` rotation step of it
 (a grasp: also the same jaw line 180 degrees apart), until a change is detected or the scene is
-reset. The scene is as it was, so the same action would fail again (in the logs of held-out
-runs, 2-6 % of such repeats succeeded; docs/EXPERIMENTS.md section 25). Where it would leave no
-action at all, the other rules' candidates apply unchanged.
+reset. The scene is as it was, so the same action would fail again (how seldom such a repeat
+succeeds is measured in docs/EXPERIMENTS.md section 25). Where it would leave no action at all,
+the other rules' candidates apply unchanged.
 """
 
 from __future__ import annotations

@@ -4,8 +4,7 @@ its actions (an option; the paper lets every pixel compete).
 A pixel is allowed when an object pixel (height above ``mask_height``) lies within
 ``grasp_mask_pixels`` (grasp) or ``push_mask_pixels`` (push) of it, in the Chebyshev metric.
 An empty table allows every pixel (nothing to avoid). The mask bounds selection, exploration
-and the labels' argmax. The measured failure it removes is the grasp aimed at bare table, half
-of all failed grasps of an unmasked run (docs/EXPERIMENTS.md).
+and the labels' argmax. It removes grasps aimed at bare table (measured in docs/EXPERIMENTS.md).
 """
 
 from __future__ import annotations
