@@ -179,7 +179,10 @@ def group_options(group: str) -> list[str]:
 def app_groups(config_name: str) -> list[str]:
     """The groups an app's config chooses from (its defaults list, schemas left out)."""
     text = resources.files(CONFIG_MODULE).joinpath(f"{config_name}.yaml").read_text()
-    defaults = OmegaConf.create(text).get("defaults", [])
+    cfg = OmegaConf.create(text)
+    if not isinstance(cfg, DictConfig):
+        raise ValueError(f"{config_name}.yaml must hold a mapping (defaults: ...), not a list")
+    defaults = cfg.get("defaults", [])
     groups = []
     for entry in defaults:
         if isinstance(entry, DictConfig):

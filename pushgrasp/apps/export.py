@@ -37,9 +37,11 @@ def run_provenance(run_dir: str, window: int = 200) -> dict:
     out: dict = {}
     cfg_path = os.path.join(run_dir, "config.yaml")
     if os.path.isfile(cfg_path):
-        from omegaconf import OmegaConf
+        from omegaconf import DictConfig, OmegaConf
 
         cfg = OmegaConf.load(cfg_path)
+        if not isinstance(cfg, DictConfig):
+            raise ValueError(f"{cfg_path} must hold a mapping (a run's config), not a list")
         out["seed"] = int(cfg.get("seed", 0))
         out["model"] = str(OmegaConf.select(cfg, "model.name"))
         out["ablation"] = str(OmegaConf.select(cfg, "ablation.name"))
@@ -80,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     from pushgrasp.learning.checkpoint import CheckpointError
     from pushgrasp.learning.policy_file import export_policy
 
-    ap = argparse.ArgumentParser(prog="pushgrasp-export", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="pushgrasp-export",
+                                 description=(__doc__ or "").split("\n")[0])
     ap.add_argument("checkpoint", help="a training run directory or its checkpoint.pt")
     ap.add_argument("out", help="the policy file to write (.pt; a .json sidecar goes beside it)")
     ap.add_argument("--command", default=None, help="the training command, for the record")

@@ -262,7 +262,8 @@ def default_out(path: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="pushgrasp-plot", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="pushgrasp-plot",
+                                 description=(__doc__ or "").split("\n")[0])
     ap.add_argument("paths", nargs="+", help="training logs, run dirs or multirun dirs")
     ap.add_argument("--window", type=int, default=200, help="moving window, in grasp attempts")
     ap.add_argument("--labels", nargs="*", help="one label per run, in the order found")

@@ -61,24 +61,17 @@ def run(quick: bool = False) -> list[Measurement]:
         x, y, _, yaw = targets[-1]
         d = np.array([math.cos(yaw), math.sin(yaw)])
         start = np.array([x, y]) - 0.045 * d
-        if not ws.contains(*start, margin=0.01):
+        if not ws.contains(float(start[0]), float(start[1]), margin=0.01):
             continue
-        strokes = []
-        execute = world.arm.execute
-
-        def tracked(trajectory, execute=execute, strokes=strokes):
-            execute(trajectory)
-            strokes.append(world.arm.last_tracking.max_tcp_error)
-
-        world.arm.execute = tracked
-        try:
-            t0 = time.perf_counter()
-            res = primitives.push(world.arm, world.gripper, *start, 0.012, yaw, ws, cfg)
-            push_wall.append(time.perf_counter() - t0)
-        finally:
-            del world.arm.execute
+        # the arm reports every executed motion: approach, descent, stroke, retreat, home
+        world.arm.tracking_history.clear()
+        t0 = time.perf_counter()
+        res = primitives.push(world.arm, world.gripper, float(start[0]), float(start[1]), 0.012,
+                              yaw, ws, cfg)
+        push_wall.append(time.perf_counter() - t0)
+        strokes = list(world.arm.tracking_history)
         if not res.blocked and len(strokes) >= 3:
-            push_track.append(strokes[2])
+            push_track.append(strokes[2].max_tcp_error)
     note = f"{n} trials, 10 blocks, median"
     rows = [
         at_most("control", "grasp primitive + 1 RGB-D capture (wall)",

@@ -80,9 +80,11 @@ def replay_insert_seconds(quick: bool) -> float:
     height = rng.uniform(0, 0.1, (224, 224)).astype(np.float32)
     nxt_c, nxt_h = color[::-1].copy(), height[::-1].copy()
 
+    td = np.array([0.3])
+
     def insert() -> None:
         i = buf.add(color, height, "grasp", 3, 100, 100, 1.0, nxt_c, nxt_h, False, 0.5, 0)
-        buf.update_priorities([i], [0.3])
+        buf.update_priorities([i], td)
 
     return seconds_per_call(insert, repeat=5 if quick else 50, warmup=2)
 
@@ -102,7 +104,7 @@ def broadcast_costs(preset: str) -> dict:
     nbytes = sum(a.nbytes for a in payload.values())
 
     @ray.remote(num_cpus=0)
-    def fetch(box: list) -> float:
+    def fetch(box: list[ray.ObjectRef]) -> float:
         t0 = time.perf_counter()
         for a in ray.get(box[0]).values():
             np.asarray(a).sum()  # touch every byte, as loading the weights does

@@ -119,9 +119,9 @@ def selection_and_plain_seconds(cfg: ModelConfig, repeat: int) -> tuple[float, f
     color = canvases[:, :3].contiguous(memory_format=fmt)
     depth = canvases[:, 3:4].expand(-1, 3, -1, -1).contiguous(memory_format=fmt)
     torch.manual_seed(0)
-    plain = [torchvision.models.densenet121(weights=None).features.eval().to(agent.device,
-                                                                            memory_format=fmt)
-             for _ in range(4)]
+    # device and layout in two calls: torch's typed overloads of Module.to take one or the other
+    plain = [torchvision.models.densenet121(weights=None).features.eval().to(agent.device)
+             .to(memory_format=fmt) for _ in range(4)]
 
     def plain_passes() -> None:
         with torch.no_grad(), agent._autocast():

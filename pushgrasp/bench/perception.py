@@ -117,7 +117,7 @@ def measure_fill_errors(n_scenes: int = 10, seed: int = 0, noise: float = 0.001)
             errs[mode].append(np.abs(hm.height[holes] - truth[holes]))
         n_holes += int(holes.sum())
         n_cells += holes.size
-    out = {"hole_fraction": n_holes / n_cells}
+    out: dict[str, float | dict[str, float]] = {"hole_fraction": n_holes / n_cells}
     for mode, e in errs.items():
         e = np.concatenate(e) if e else np.zeros(0)
         out[mode] = {"mean_abs_m": float(e.mean()) if e.size else 0.0,
@@ -136,6 +136,31 @@ def _free_corridor(height: np.ndarray, ws: Workspace, x: float, y: float, theta:
     along = np.clip(px * c + py * s, 0.0, length)
     dist = np.hypot(px - along * c, py - along * s)
     return not np.any((dist < clearance) & (height > 0.005))
+
+
+def _push_start(kind: str, world, rng: np.random.Generator, before: dict[str, np.ndarray],
+                height: np.ndarray) -> tuple[float, float, float] | None:
+    """(x, y, theta) of a scripted push of ``kind`` ("block": behind a block's centre, "empty":
+    along a free corridor) inside the workspace, or None if 200 draws find none."""
+    ws = world.workspace
+    for _ in range(200):
+        theta = float(rng.uniform(0, 2 * math.pi))
+        if kind == "block":
+            names = world.scene.in_workspace()
+            if not names:
+                return None
+            cx, cy = before[names[int(rng.integers(len(names)))]][:2, 3]
+            back, side = rng.uniform(0.05, 0.10), rng.uniform(-0.04, 0.04)
+            c, s = math.cos(theta), math.sin(theta)
+            x, y = cx - back * c - side * s, cy - back * s + side * c
+        else:
+            x, y = rng.uniform([ws.x_min + 0.05, ws.y_min + 0.05],
+                               [ws.x_max - 0.05, ws.y_max - 0.05])
+            if not _free_corridor(height, ws, x, y, theta, 0.10, 0.08):
+                continue
+        if ws.contains(x, y, 0.01):
+            return float(x), float(y), theta
+    return None
 
 
 def measure_change_detection(n_trials: int = 60, seed: int = 0, noise: float = 0.001) -> dict:
@@ -160,28 +185,10 @@ def measure_change_detection(n_trials: int = 60, seed: int = 0, noise: float = 0
         before = world.scene.object_poses()
         h0 = heightmaps(world.camera.read(), ws)
         if kind != "still":
-            x = y = theta = None
-            for _ in range(200):
-                theta = float(rng.uniform(0, 2 * math.pi))
-                if kind == "block":
-                    names = world.scene.in_workspace()
-                    if not names:
-                        break
-                    cx, cy = before[names[int(rng.integers(len(names)))]][:2, 3]
-                    back, side = rng.uniform(0.05, 0.10), rng.uniform(-0.04, 0.04)
-                    c, s = math.cos(theta), math.sin(theta)
-                    x, y = cx - back * c - side * s, cy - back * s + side * c
-                else:
-                    x, y = rng.uniform([ws.x_min + 0.05, ws.y_min + 0.05],
-                                       [ws.x_max - 0.05, ws.y_max - 0.05])
-                    if not _free_corridor(h0.height, ws, x, y, theta, 0.10, 0.08):
-                        x = None
-                        continue
-                if ws.contains(x, y, 0.01):
-                    break
-                x = None
-            if x is None:
+            start = _push_start(kind, world, rng, before, h0.height)
+            if start is None:
                 continue
+            x, y, theta = start
             r, c = ws.xy_to_pixel(x, y)
             window = h0.height[max(r - 5, 0): r + 6, max(c - 5, 0): c + 6]
             z = ws.z_table + float(window.max()) if window.size else ws.z_table

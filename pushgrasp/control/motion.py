@@ -24,10 +24,12 @@ Only ``hal.interfaces.Arm`` is used, so this runs unchanged on the simulated and
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pushgrasp.control.config import PrimitiveConfig
 from pushgrasp.hal.interfaces import Arm, OutOfWorkspace
@@ -52,9 +54,11 @@ def as_config(cfg: PrimitiveConfig | Mapping | None) -> PrimitiveConfig:
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f"unknown primitives key(s) {unknown}; known: {sorted(known)}")
-        return PrimitiveConfig(**{
+        # A mapping's values are untyped; PrimitiveConfig.__post_init__ validates them.
+        kwargs: dict[str, Any] = {
             k: list(v) if hasattr(v, "__iter__") and not isinstance(v, str) else v
-            for k, v in values.items()})
+            for k, v in values.items()}
+        return PrimitiveConfig(**kwargs)
     raise TypeError(f"expected PrimitiveConfig or a mapping, got {type(cfg).__name__}")
 
 
@@ -109,17 +113,26 @@ def tcp_from_tool0(T_base_tool0: np.ndarray, cfg: PrimitiveConfig) -> np.ndarray
 # --------------------------------------------------------------------------------------------
 
 
+@runtime_checkable
+class ReportsJointLimits(Protocol):
+    """An arm that reports its own joint limits (the simulated and the real UR5 do)."""
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """(6, 2) rad: lower and upper limit of each joint."""
+        ...
+
+
 def joint_limits_of(arm: Arm) -> np.ndarray:
     """The arm's joint limits if it reports them (``arm.joint_limits``), else the UR5's."""
-    limits = getattr(arm, "joint_limits", None)
-    if limits is None:
+    if not isinstance(arm, ReportsJointLimits):
         return np.asarray(dh.JOINT_LIMITS)
-    limits = np.asarray(limits, dtype=np.float64)
+    limits = np.asarray(arm.joint_limits, dtype=np.float64)
     return np.stack([np.maximum(limits[:, 0], dh.JOINT_LIMITS[:, 0]),
                      np.minimum(limits[:, 1], dh.JOINT_LIMITS[:, 1])], axis=1)
 
 
-def check_tcp_target(p: np.ndarray, workspace: Workspace, min_height: float,
+def check_tcp_target(p: Sequence[float] | np.ndarray, workspace: Workspace, min_height: float,
                      what: str, margin: float = 0.0) -> None:
     """Raise ``OutOfWorkspace`` if TCP position ``p`` is outside the safe box."""
     x, y, z = (float(v) for v in p)
@@ -168,7 +181,7 @@ def solve_ik(T_base_tcp: np.ndarray, q_ref: np.ndarray, cfg: PrimitiveConfig,
                              f"unreachable ({exc.reason}): {exc}") from exc
 
 
-def check_joints(q: np.ndarray, limits: np.ndarray, what: str) -> np.ndarray:
+def check_joints(q: ArrayLike, limits: np.ndarray, what: str) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     if q.shape != (6,) or not np.all(np.isfinite(q)):
         raise OutOfWorkspace(f"{what}: joint target must be 6 finite angles, got {q!r}")
@@ -250,7 +263,8 @@ class PathTrajectory:
     def sample(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         t = np.append(np.arange(0.0, self.total, dt), self.total)
         out = [self.at(float(x)) for x in t]
-        return t, *(np.array([o[k] for o in out]) for k in range(3))
+        q, dq, ddq = (np.array([o[k] for o in out]) for k in range(3))
+        return t, q, dq, ddq
 
 
 def linear_path(arm_q: np.ndarray, T_start: np.ndarray, p_end: np.ndarray,

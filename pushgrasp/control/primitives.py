@@ -57,7 +57,13 @@ from pushgrasp.control.motion import (
     tcp_from_tool0,
     top_down_pose,
 )
-from pushgrasp.hal.interfaces import Arm, Gripper, HardwareTimeout, OutOfWorkspace
+from pushgrasp.hal.interfaces import (
+    Arm,
+    Gripper,
+    HardwareTimeout,
+    JointTrajectory,
+    OutOfWorkspace,
+)
 from pushgrasp.kinematics import dh
 from pushgrasp.workspace import Workspace
 
@@ -83,7 +89,7 @@ class PushResult:
 class _Segment:
     """One planned motion: a joint trajectory plus the joint angles it ends at."""
 
-    trajectory: object
+    trajectory: JointTrajectory | None  # None: nothing to move (a zero-length push)
     q_end: np.ndarray
 
 

@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pushgrasp.kinematics.dh import A2, A3, D1, D4, D5, D6, JOINT_LIMITS
 
@@ -94,7 +95,7 @@ def _wrap(a: float) -> float:
     return math.pi if a == -math.pi else a
 
 
-def _check_pose(T: object) -> list[list[float]]:
+def _check_pose(T: ArrayLike) -> list[list[float]]:
     """The top three rows of a checked pose, as Python floats (cheap: no numpy in the hot path)."""
     try:
         rows = np.asarray(T, dtype=np.float64).tolist()

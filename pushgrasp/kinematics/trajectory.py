@@ -85,7 +85,8 @@ class Trajectory(abc.ABC):
 
     def _eval_many(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         out = [self._eval(float(ti)) for ti in t]
-        return tuple(np.array([o[k] for o in out]).reshape(len(t), DOF) for k in range(3))
+        q, qd, qdd = (np.array([o[k] for o in out]).reshape(len(t), DOF) for k in range(3))
+        return q, qd, qdd
 
     @property
     def start(self) -> np.ndarray:

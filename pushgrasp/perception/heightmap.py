@@ -146,9 +146,10 @@ def fill_holes(hm: Heightmaps, mode: str) -> Heightmaps:
     holes = (~hm.valid).astype(np.uint8)
     if mode == "nearest":
         # Distance transform with labels: each hole gets the label of its nearest observed cell.
-        _, labels = cv2.distanceTransformWithLabels(
+        _, cv_labels = cv2.distanceTransformWithLabels(
             holes, cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
         )
+        labels = np.asarray(cv_labels, dtype=np.int32)  # OpenCV's CV_32S labels: no copy
         src_r, src_c = np.nonzero(hm.valid)  # label k (1-based) is the k-th zero pixel, row-major
         hr, hc = np.nonzero(~hm.valid)
         k = labels[hr, hc] - 1
@@ -156,7 +157,8 @@ def fill_holes(hm: Heightmaps, mode: str) -> Heightmaps:
         hm.color[hr, hc] = hm.color[src_r[k], src_c[k]]
         return hm
     if mode == "border_min":
-        n, labels = cv2.connectedComponents(holes, connectivity=4)
+        n, cv_labels = cv2.connectedComponents(holes, connectivity=4)
+        labels = np.asarray(cv_labels, dtype=np.int32)  # OpenCV's CV_32S labels: no copy
         # Border cells: observed cells next to a hole; dilating the label image names the hole
         # (a border cell between two holes serves the higher label only: each hole has others).
         grown = cv2.dilate(labels.astype(np.float32), np.ones((3, 3), np.uint8))

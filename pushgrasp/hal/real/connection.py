@@ -23,7 +23,7 @@ from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real import urscript as us
 from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.hal.real.dashboard import DashboardClient
-from pushgrasp.hal.real.safety import SafetyGuard
+from pushgrasp.hal.real.safety import SafetyGuard, state_int
 from pushgrasp.kinematics import dh
 
 log = logging.getLogger(__name__)
@@ -96,7 +96,11 @@ class URConnection:
         self.rtde, self.script = self._make_rtde(), self._make_script()
         try:
             self.rtde.connect()
-            major = self.rtde.controller_version[0]
+            version = self.rtde.controller_version
+            if version is None:  # connect() asks for it; a None here is a client defect
+                raise HardwareError(f"UR controller {self.cfg.host} connected over RTDE but "
+                                    "reported no software version")
+            major = version[0]
             if major < 5 and self.cfg.servo_rate > 125.0:
                 raise HardwareError(
                     f"robot.servo_rate={self.cfg.servo_rate} Hz is faster than this CB3 "
@@ -136,7 +140,7 @@ class URConnection:
         return self.rtde.wait_for_state(after_seq, timeout=self.cfg.state_timeout)
 
     def _raise_channel_errors(self) -> None:
-        err = getattr(self.script, "_error", None)
+        err = self.script.error
         if err is not None:
             raise err
 
@@ -200,12 +204,13 @@ class URConnection:
             seq = st.seq
             self.guard.check_state(st)
             elapsed = time.monotonic() - t0
-            mark = int(st[self.done_field])
+            mark = state_int(st, self.done_field)
             finished = mark == token
             started = started or finished or mark == -token
             if done(st, finished):
                 return st
-            if started and not finished and int(st["runtime_state"]) == rtde.RUNTIME_STOPPED:
+            stopped = state_int(st, "runtime_state") == rtde.RUNTIME_STOPPED
+            if started and not finished and stopped:
                 raise self.guard.latch(
                     f"the program for {what} stopped before its end (stopped on the pendant, or "
                     f"a runtime error){self.recent_messages()}")

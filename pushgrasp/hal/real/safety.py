@@ -22,6 +22,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from typing import SupportsInt
 
 import numpy as np
 
@@ -36,17 +37,25 @@ class SpeedLimitExceeded(OutOfWorkspace):
     """A trajectory is faster than the configured caps; nothing was sent."""
 
 
+def state_int(state: rtde.State, name: str) -> int:
+    """Integer output field ``name`` of ``state`` (a mode, a status word, an int register)."""
+    value = state[name]
+    if not isinstance(value, SupportsInt):
+        raise TypeError(f"RTDE output field {name!r} is {value!r}, not an integer")
+    return int(value)
+
+
 def describe_state(state: rtde.State) -> str:
     """Human-readable robot / safety / runtime modes of a state."""
     parts = []
     if "robot_mode" in state.values:
-        m = int(state["robot_mode"])
+        m = state_int(state, "robot_mode")
         parts.append(f"robot mode {m} ({rtde.ROBOT_MODE_NAMES.get(m, 'unknown')})")
     if "safety_mode" in state.values:
-        m = int(state["safety_mode"])
+        m = state_int(state, "safety_mode")
         parts.append(f"safety mode {m} ({rtde.SAFETY_MODE_NAMES.get(m, 'unknown')})")
     if "runtime_state" in state.values:
-        m = int(state["runtime_state"])
+        m = state_int(state, "runtime_state")
         parts.append(f"runtime state {m} ({rtde.RUNTIME_STATE_NAMES.get(m, 'unknown')})")
     return ", ".join(parts)
 
@@ -54,15 +63,15 @@ def describe_state(state: rtde.State) -> str:
 def stop_reason(state: rtde.State) -> str | None:
     """Why ``state`` forbids motion, or None if it allows it."""
     v = state.values
-    if "safety_mode" in v and int(v["safety_mode"]) not in rtde.SAFE_SAFETY_MODES:
-        m = int(v["safety_mode"])
+    if "safety_mode" in v and state_int(state, "safety_mode") not in rtde.SAFE_SAFETY_MODES:
+        m = state_int(state, "safety_mode")
         return f"safety mode is {rtde.SAFETY_MODE_NAMES.get(m, m)}"
-    if "robot_mode" in v and int(v["robot_mode"]) != rtde.ROBOT_MODE_RUNNING:
-        m = int(v["robot_mode"])
+    if "robot_mode" in v and state_int(state, "robot_mode") != rtde.ROBOT_MODE_RUNNING:
+        m = state_int(state, "robot_mode")
         return f"robot mode is {rtde.ROBOT_MODE_NAMES.get(m, m)}, not running"
-    if "runtime_state" in v and int(v["runtime_state"]) in (rtde.RUNTIME_PAUSING,
-                                                              rtde.RUNTIME_PAUSED):
-        return f"program is {rtde.RUNTIME_STATE_NAMES[int(v['runtime_state'])]}"
+    if "runtime_state" in v and state_int(state, "runtime_state") in (rtde.RUNTIME_PAUSING,
+                                                                      rtde.RUNTIME_PAUSED):
+        return f"program is {rtde.RUNTIME_STATE_NAMES[state_int(state, 'runtime_state')]}"
     return None
 
 

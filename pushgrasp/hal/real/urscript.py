@@ -39,9 +39,9 @@ def pose_to_vector(T: np.ndarray) -> np.ndarray:
     return np.concatenate([T[:3, 3], rvec.reshape(3)])
 
 
-def vector_to_pose(p: Sequence[float]) -> np.ndarray:
+def vector_to_pose(vector: Sequence[float] | np.ndarray) -> np.ndarray:
     """UR pose vector ``[x, y, z, rx, ry, rz]`` -> 4x4 pose."""
-    p = np.asarray(p, dtype=np.float64).reshape(6)
+    p = np.asarray(vector, dtype=np.float64).reshape(6)
     R, _ = cv2.Rodrigues(np.ascontiguousarray(p[3:]))
     T = np.eye(4)
     T[:3, :3] = R
@@ -61,8 +61,8 @@ def _num(x: float) -> str:
     return f"{x:.6f}".rstrip("0").rstrip(".") if x != 0 else "0"
 
 
-def fmt_joints(q: Sequence[float]) -> str:
-    q = np.asarray(q, dtype=np.float64).reshape(-1)
+def fmt_joints(joints: Sequence[float] | np.ndarray) -> str:
+    q = np.asarray(joints, dtype=np.float64).reshape(-1)
     if q.shape != (6,):
         raise ValueError(f"joint vector must have 6 values, got {q.shape[0]}")
     return "[" + ", ".join(_num(v) for v in q) + "]"
@@ -86,7 +86,8 @@ def movel(T: np.ndarray | Sequence[float], a: float = 1.2, v: float = 0.25, t: f
     return f"movel({fmt_pose(T)}, a={_num(a)}, v={_num(v)}, t={_num(t)}, r={_num(r)})"
 
 
-def servoj(q: Sequence[float], t: float, lookahead_time: float = 0.1, gain: float = 300) -> str:
+def servoj(q: Sequence[float] | np.ndarray, t: float, lookahead_time: float = 0.1,
+           gain: float = 300) -> str:
     return (f"servoj({fmt_joints(q)}, 0, 0, {_num(t)}, {_num(lookahead_time)}, "
             f"{_num(gain)})")
 
@@ -157,6 +158,11 @@ class ScriptChannel:
     def is_connected(self) -> bool:
         return self.dry_run or (self._sock is not None and self._error is None)
 
+    @property
+    def error(self) -> HardwareError | None:
+        """Why the controller's side of the channel failed (None while it is healthy)."""
+        return self._error
+
     def connect(self) -> None:
         if self.dry_run or self._sock is not None:
             return
@@ -173,7 +179,8 @@ class ScriptChannel:
         sock.settimeout(0.1)
         self._sock, self._error = sock, None
         self._stop.clear()
-        self._thread = threading.Thread(target=self._drain, name="urscript-drain", daemon=True)
+        self._thread = threading.Thread(target=self._drain, args=(sock,), name="urscript-drain",
+                                        daemon=True)
         self._thread.start()
 
     def disconnect(self) -> None:
@@ -184,8 +191,7 @@ class ScriptChannel:
         if thread is not None:
             thread.join(timeout=2.0)
 
-    def _drain(self) -> None:
-        sock = self._sock
+    def _drain(self, sock: socket.socket) -> None:
         while not self._stop.is_set():
             try:
                 data = sock.recv(65536)
