@@ -63,7 +63,7 @@ def sim_true_heights(world, workspace: Workspace | None = None) -> np.ndarray:
         for c in range(cols):
             pnt[0] = ws.x_min + (c + 0.5) * ws.resolution
             pnt[2] = top
-            dist = mujoco.mj_ray(m, d, pnt, down, None, 1, -1, geomid)
+            dist = mujoco.mj_ray(m, d, pnt, down, None, True, -1, geomid)
             g = int(geomid[0])
             if g == table_id:
                 out[r, c] = 0.0
