@@ -20,8 +20,8 @@ directly), never the current directory; its path is printed. Gzipped logs (``.js
 
 ``--table`` also prints, as Markdown, each run's rate over the last ``window`` grasps at every
 ``--marks`` iteration, its peak, and its success over *every* grasp of its last ``--late``
-iterations (850-1000 grasps in 1000 iterations of the shipped recipe, so a steadier figure
-than one window's end); runs that share a label are taken as seeds of one method (one arm of
+iterations (many more grasps than one window holds, so a steadier figure than the window's
+end); runs that share a label are taken as seeds of one method (one arm of
 Fig. 14) and get a second table with the mean and range of those figures over their seeds.
 """
 

@@ -2,8 +2,8 @@
 
 The fields mirror ``pushgrasp/conf/primitives/default.yaml`` exactly. Paper values: a 0.10 m push
 (section 3.4.3) and a grasp 3 cm below the surface point (section 3.4.4). Where the paper is
-silent the values are ours, chosen so that one grasp or push takes about 2 s of robot time with
-smooth (jerk-limited or quintic) motion, and explained beside each field.
+silent the values are ours, for smooth (jerk-limited or quintic) motion, and explained beside
+each field; the robot time they give a primitive is in docs/PERFORMANCE_NOTES.md.
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ Three kinds of motion, all checked before anything moves:
   seeded by the previous one, the joint path interpolated with a natural cubic spline in the path
   parameter ``s`` and timed by a rest-to-rest quintic ``s(t)`` (eqs 30-32) whose duration keeps the
   TCP under ``linear_velocity`` / ``linear_acceleration`` and every joint under
-  ``joint_velocity``. So the TCP follows the line (to the spline's interpolation error, well under
-  0.1 mm at 5 mm spacing) with continuous acceleration.
+  ``joint_velocity``. So the TCP follows the line, to the spline's interpolation error
+  (docs/PERFORMANCE_NOTES.md), with continuous acceleration.
 
 Checks (``OutOfWorkspace``, raised before motion): a TCP target outside the workspace box (with a
 margin), below the table plus a clearance or above the workspace ceiling; no IK solution inside the

@@ -5,18 +5,16 @@ Two rules, chosen by ``ChangeConfig.method``:
 - ``"pdd"`` (paper, eqs 44-45): PDD = sum over pixels of |s_t - s_(t-1)| on the height maps,
   change if PDD > tau. Units: metre-pixels (the sum of per-pixel height differences in metres; at
   0.002 m/pixel, multiply by 4e-6 m^2 for the swept volume). Pixels whose |dh| is at most
-  ``pdd_deadband`` are left out of the sum: without it, depth noise alone adds up over the
-  50 176 pixels to about as much as a moved block.
+  ``pdd_deadband`` are left out of the sum: without it, depth noise alone, summed over every
+  pixel, scores about as much as a moved block.
 - ``"pixel_count"`` (VPG): change if more than ``pixel_count_threshold`` pixels have
   ``dh_min < |dh| < dh_max``.
 - ``"either"``: change if either rule fires.
 
 Defaults (``ChangeConfig``): ``method="pdd"``, tau = 6 metre-pixels with a 1 cm dead band (VPG's
-``dh_min``); VPG's count rule keeps its 300 pixels. In the simulation's measurement
-(``pushgrasp.bench.perception.measure_change_detection``; table in docs/MEASUREMENTS.md) this
-default had no false positive or negative at 1 and 2 mm depth noise, where raw PDD (eq. 44) has
-no usable threshold at 2 mm and the pixel count misses small moves. Both rules take well under
-1 ms on 224 x 224 maps.
+``dh_min``); VPG's count rule keeps its 300 pixels. They were chosen by the simulation experiment
+``pushgrasp.bench.perception.measure_change_detection`` (results in docs/MEASUREMENTS.md; speed
+in docs/PERFORMANCE_NOTES.md).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ fingertips: a jaw centred on nothing (bare table, the floor of an open cup) rare
 A *hollow* object (an open cup, a bowl, a roll of tape) seen from above is a ring of walls
 around a floor that stands below that limit: a jaw centred on it lands clear at once, inside the
 walls, and closes on nothing, while the paper's fully open jaw straddles the walls and holds it
-(8 of 8 centre grasps of a 7.5 cm cup alone; docs/EXPERIMENTS.md section 26). With ``straddle``,
+(docs/EXPERIMENTS.md section 26). With ``straddle``,
 a grasp point that its centre line does not enclose but that walls *surround* (something above
 the limit on each ray from it along and across the jaw) takes the narrowest clear opening past
 those walls, if they stand no higher above the fingertips than the finger bars reach (taller,

@@ -8,9 +8,8 @@ box, or more than ``workspace.z_max`` above the table, are dropped; points below
 as height 0 (heights are clipped at 0).
 
 Aggregation is one ``np.maximum.at`` over the cell index on a key that packs each point's height
-above its pixel index, so the maximum gives both the height and the pixel whose colour wins
-(about 1 ms for 120 k points with numpy 2.x, several times faster than VPG's sort by height); a
-640 x 480 frame takes about 4 ms on one core.
+above its pixel index, so the maximum gives both the height and the pixel whose colour wins,
+with no sort by height as in VPG (timings: docs/PERFORMANCE_NOTES.md).
 
 Empty cells (no point landed there: occlusion shadows behind objects, the far side of tall
 objects, missing depth) are filled by ``fill``:

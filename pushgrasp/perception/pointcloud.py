@@ -1,4 +1,5 @@
-"""Back-projection of a pinhole depth image into a point cloud in the robot base frame.
+"""Back-projection of a pinhole depth image into a point cloud in the robot base frame, the
+first step of the heightmaps of paper section 3.4.1.
 
 Pixel convention (OpenCV): pixel (row v, column u) has its centre at image coordinates (u, v), so
 its viewing ray in the OpenCV camera frame (x right, y down, z forward) is

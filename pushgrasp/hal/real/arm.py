@@ -21,9 +21,9 @@ package's D-H model, so it is the flange ``tool0`` whatever TCP is set on the pe
 
 ``dry_run``: RTDE still connects (state is read, checks run), but programs are logged instead
 of sent and nothing is waited for; the start-gap check is skipped since the arm stays put.
-Program size: one ``servoj`` line per ``1/servo_rate`` s, so a 5 s motion at 125 Hz is ~600
-lines (~55 kB); the controller compiles a program before running it, which ``start_timeout``
-allows for. For long motions ``execute_mode: movej`` sends far fewer lines.
+Program size: one ``servoj`` line per ``1/servo_rate`` s (sizes in docs/PERFORMANCE_NOTES.md);
+the controller compiles a program before running it, which ``start_timeout`` allows for. For
+long motions ``execute_mode: movej`` sends far fewer lines.
 """
 
 from __future__ import annotations

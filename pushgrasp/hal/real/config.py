@@ -7,10 +7,10 @@ paper and the UR manuals leave it open:
 - Trajectories are sent as one generated URScript program of ``servoj`` lines at
   ``servo_rate`` (125 Hz by default; ``execute_mode: movej`` sends blended ``movej`` waypoints).
 - Speed caps default to the UR5 joint limit (pi rad/s), 40 rad/s^2 and a tool-point speed of
-  2.5 m/s: just above what ``control`` plans with its defaults (pi rad/s and 20 rad/s^2 free
-  moves; straight lines peak near 28 rad/s^2 on the wrist), so the caps catch mistakes, not
-  normal motion. Lower them, together with the primitives' speeds, on a real cell while trying
-  things out.
+  2.5 m/s: above what ``control`` plans with its defaults (pi rad/s and 20 rad/s^2 free
+  moves; the peaks of its straight lines are in docs/PERFORMANCE_NOTES.md), so the caps catch
+  mistakes, not normal motion. Lower them, together with the primitives' speeds, on a real cell
+  while trying things out.
 - The safe box bounds ``tool0`` and the RG2 fingertip point (``tool_points``, tool0 frame) in
   the base frame; the default keeps the tool above the table (z >= -0.01 m) within reach.
 - The RG2 width in ``tool_io`` mode is read from ``tool_analog_input0`` (the tool's first analog
