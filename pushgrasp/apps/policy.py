@@ -24,13 +24,20 @@ import dataclasses
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from omegaconf import DictConfig
 
 from pushgrasp.apps.config import SELECTION_RULES, to_objects
 from pushgrasp.workcell import Action
+
+if TYPE_CHECKING:
+    import torch
+
+    from pushgrasp.learning.agent import Agent
+    from pushgrasp.learning.config import AgentConfig
+    from pushgrasp.perception.heightmap import Heightmaps
 
 CHECKPOINT_NAME = "checkpoint.pt"
 
@@ -44,7 +51,7 @@ class Decision:
     grasp_q: np.ndarray | None
 
 
-Policy = Callable[[Any], Decision]
+Policy = Callable[["Heightmaps"], Decision]
 
 
 def checkpoint_file(path: str) -> str:
@@ -65,7 +72,7 @@ class GreedyPolicy:
     """The frozen greedy policy of an agent (``learn_online=false``): ``reset()`` at the start of
     a run, ``__call__`` to choose, ``note_outcome`` after each action the run goes on from."""
 
-    def __init__(self, agent: Any) -> None:
+    def __init__(self, agent: Agent) -> None:
         self.agent = agent
         self._rng = np.random.default_rng(0)  # unused with explore=False; select() takes one
 
@@ -73,11 +80,11 @@ class GreedyPolicy:
         """A new run: the selection rules' memories of failed actions belong to the last one."""
         self.agent.forget_outcomes()
 
-    def __call__(self, hm: Any) -> Decision:
+    def __call__(self, hm: Heightmaps) -> Decision:
         sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False)
         return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
 
-    def note_outcome(self, action: Any, executed: bool, grasp_success: bool,
+    def note_outcome(self, action: Action, executed: bool, grasp_success: bool,
                      change_detected: bool) -> None:
         """Tell the agent's selection rules how ``action`` went (``Agent.note_outcome``)."""
         self.agent.note_outcome(action, executed and grasp_success, change_detected)
@@ -88,7 +95,7 @@ class OnlineLearningPolicy(GreedyPolicy):
     see the module doc): as :class:`GreedyPolicy`, and ``learn`` after the action when the run
     goes on."""
 
-    def __init__(self, agent: Any, learning_rate: float) -> None:
+    def __init__(self, agent: Agent, learning_rate: float) -> None:
         import copy
 
         if not learning_rate > 0:
@@ -97,8 +104,9 @@ class OnlineLearningPolicy(GreedyPolicy):
         agent.cfg = copy.deepcopy(agent.cfg)
         agent.cfg.learning_rate, agent.cfg.lr_decay_at = float(learning_rate), []
         self._trained = {k: v.detach().clone() for k, v in agent.online.state_dict().items()}
-        self._maps: dict | None = None  # online maps of the current state, from the bootstrap
-        self._greedy: Any = None  # the greedy action on _maps (the bootstrap's argmax)
+        # online maps of the current state, from the bootstrap
+        self._maps: dict[str, torch.Tensor] | None = None
+        self._greedy: Action | None = None  # the greedy action on _maps (the bootstrap's argmax)
         self.reset()
 
     def reset(self) -> None:
@@ -110,14 +118,14 @@ class OnlineLearningPolicy(GreedyPolicy):
         a.updates, self._maps, self._greedy = 0, None, None
         super().reset()
 
-    def __call__(self, hm: Any) -> Decision:
+    def __call__(self, hm: Heightmaps) -> Decision:
         sel = self.agent.select(hm.color, hm.height, 0, self._rng, explore=False, maps=self._maps,
                                 greedy=self._greedy)
         self._maps = self._greedy = None
         return Decision(sel.action, sel.maps.get("push"), sel.maps.get("grasp"))
 
-    def learn(self, hm: Any, action: Any, executed: bool, grasp_success: bool,
-              change_detected: bool, hm_next: Any, object_lost: bool = False) -> float:
+    def learn(self, hm: Heightmaps, action: Action, executed: bool, grasp_success: bool,
+              change_detected: bool, hm_next: Heightmaps, object_lost: bool = False) -> float:
         """One SGD step on the executed action of ``hm`` (eq. 34 label from ``hm_next``; the run
         goes on, so the future term is kept unless ``no_change_future: zero`` drops it for a
         failed action that changed nothing; ``object_lost``: the action moved an object out of
@@ -138,7 +146,7 @@ class OnlineLearningPolicy(GreedyPolicy):
         return label
 
 
-def with_selection_rule(agent_cfg: Any, cfg: DictConfig) -> Any:
+def with_selection_rule(agent_cfg: AgentConfig, cfg: DictConfig) -> AgentConfig:
     """``agent_cfg`` with the evaluation's selection rules (``SELECTION_RULES``) where they are
     given (not null), checked as ``agent.*`` settings are."""
     given = {k: cfg.get(k) for k in SELECTION_RULES}
