@@ -10,7 +10,7 @@ import pytest
 from pushgrasp.hal.interfaces import OutOfWorkspace, ProtectiveStop
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.config import SafeBoxConfig, SafetyConfig
-from pushgrasp.hal.real.safety import SafetyGuard, SpeedLimitExceeded, stop_reason
+from pushgrasp.hal.real.safety import SafetyGuard, SpeedLimitExceeded, state_int, stop_reason
 from pushgrasp.kinematics import dh
 
 Q0 = np.array([0.0, -1.9, 1.9, -1.571, -1.571, 0.0])
@@ -101,3 +101,14 @@ def test_stop_states_latch_until_cleared(values, words):
     g.clear(state())
     g.require_clear()
     assert g.stopped is None
+
+
+def test_integer_fields_are_read_as_ints_and_a_non_number_is_named():
+    st = state(robot_mode=np.int32(7), output_int_register_24=-3)
+    assert state_int(st, "robot_mode") == 7 and type(state_int(st, "robot_mode")) is int
+    assert state_int(st, "output_int_register_24") == -3
+    assert stop_reason(st) is None
+    with pytest.raises(TypeError, match="'safety_mode' is 'normal', not an integer"):
+        stop_reason(state(safety_mode="normal"))
+    with pytest.raises(KeyError, match="not in the output recipe"):
+        state_int(st, "actual_q")

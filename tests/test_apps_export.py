@@ -1,0 +1,16 @@
+"""pushgrasp-export's provenance of a run directory."""
+
+from __future__ import annotations
+
+import pytest
+
+from pushgrasp.apps.export import run_provenance
+
+
+def test_provenance_reads_the_seed_and_refuses_a_config_that_is_not_a_mapping(tmp_path):
+    (tmp_path / "config.yaml").write_text("seed: 7\nmodel:\n  name: light\n")
+    prov = run_provenance(str(tmp_path))
+    assert prov["seed"] == 7 and prov["model"] == "light"
+    (tmp_path / "config.yaml").write_text("- seed: 7\n")
+    with pytest.raises(ValueError, match="config.yaml must hold a mapping"):
+        run_provenance(str(tmp_path))
