@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command:
             prov["command"] = args.command
         meta = export_policy(ckpt, args.out, prov)
-    except (FileNotFoundError, CheckpointError) as exc:
+    except (FileNotFoundError, CheckpointError, ValueError) as exc:
         print(f"pushgrasp-export: {exc}", file=sys.stderr)
         return 2
     size = os.path.getsize(args.out)
