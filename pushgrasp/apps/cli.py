@@ -118,7 +118,7 @@ def one_line(app: str, exc: BaseException) -> str:
         key_error = cause if isinstance(cause, ConfigKeyError | ConfigAttributeError) else exc
         if isinstance(key_error, ConfigKeyError | ConfigAttributeError) and (
                 " not in " in str(key_error) or "not found" in str(key_error)):
-            key = getattr(key_error, "full_key", None) or getattr(key_error, "key", "?")
+            key = key_error.full_key or key_error.key or "?"
             return f"unknown key {key!r}: {app} has no such setting; {see}"
         if cause is not None:  # "Error merging override iterations=abc" <- ValidationError
             what = _first_line(str(exc)).removeprefix("Error merging override ")
