@@ -19,9 +19,10 @@ in docs/PERFORMANCE_NOTES.md).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Protocol, TypeAlias, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pushgrasp.perception.config import ChangeConfig
 
@@ -30,19 +31,29 @@ __all__ = ["ChangeConfig", "pdd", "changed_pixels", "change_detected", "CHANGE_M
 CHANGE_METHODS = ("pdd", "pixel_count", "either")
 
 
-def _height(x: Any) -> np.ndarray:
-    h = getattr(x, "height", x)
+@runtime_checkable
+class HasHeight(Protocol):
+    """Anything that carries an (H, W) height map in metres, as ``Heightmaps`` does."""
+
+    height: np.ndarray
+
+
+HeightInput: TypeAlias = HasHeight | ArrayLike  # a Heightmaps, or an (H, W) array of metres
+
+
+def _height(x: HeightInput) -> np.ndarray:
+    h = x.height if isinstance(x, HasHeight) else x
     return np.asarray(h, dtype=np.float32)
 
 
-def _pair(prev: Any, cur: Any) -> np.ndarray:
+def _pair(prev: HeightInput, cur: HeightInput) -> np.ndarray:
     a, b = _height(prev), _height(cur)
     if a.shape != b.shape:
         raise ValueError(f"height maps differ in shape: previous {a.shape}, current {b.shape}")
     return np.abs(b - a)
 
 
-def pdd(prev: Any, cur: Any, deadband: float = 0.0) -> float:
+def pdd(prev: HeightInput, cur: HeightInput, deadband: float = 0.0) -> float:
     """PDD = sum |s_t - s_(t-1)| (eq. 44) over pixels with |dh| > ``deadband`` (metres).
 
     ``prev``, ``cur``: ``Heightmaps`` or (H, W) height arrays in metres.
@@ -53,13 +64,15 @@ def pdd(prev: Any, cur: Any, deadband: float = 0.0) -> float:
     return float(dh.sum(dtype=np.float64))
 
 
-def changed_pixels(prev: Any, cur: Any, dh_min: float = 0.01, dh_max: float = 0.3) -> int:
+def changed_pixels(prev: HeightInput, cur: HeightInput, dh_min: float = 0.01,
+                   dh_max: float = 0.3) -> int:
     """Number of pixels with ``dh_min < |dh| < dh_max`` (VPG's rule)."""
     dh = _pair(prev, cur)
     return int(np.count_nonzero((dh > dh_min) & (dh < dh_max)))
 
 
-def change_detected(prev: Any, cur: Any, cfg: ChangeConfig | None = None) -> bool:
+def change_detected(prev: HeightInput, cur: HeightInput, cfg: ChangeConfig | None = None
+                    ) -> bool:
     """True if the scene changed between two height maps (eq. 45 or VPG's rule, per ``cfg``)."""
     cfg = cfg or ChangeConfig()
     if cfg.method not in CHANGE_METHODS:
