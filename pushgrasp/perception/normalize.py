@@ -18,18 +18,23 @@ scaled to [0, 1] first, float colour is taken as already in [0, 1].
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, TypeGuard, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pushgrasp.perception.config import NormalizationConfig
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = ["NormalizationConfig", "normalize_color", "normalize_depth", "normalize_heightmaps"]
 
 NORMALIZATION_MODES = ("fixed", "per_image")
 
 
-def _is_torch(x: Any) -> bool:
+def _is_torch(x: object) -> TypeGuard[torch.Tensor]:
+    """A torch tensor? (Asked without importing torch, which numpy callers never need.)"""
     return type(x).__module__.split(".")[0] == "torch"
 
 
@@ -45,7 +50,14 @@ def _check_mode(cfg: NormalizationConfig) -> None:
         )
 
 
-def normalize_color(color: Any, cfg: NormalizationConfig | None = None, channel_axis: int = -1):
+@overload
+def normalize_color(color: torch.Tensor, cfg: NormalizationConfig | None = None,
+                    channel_axis: int = -1) -> torch.Tensor: ...
+@overload
+def normalize_color(color: ArrayLike, cfg: NormalizationConfig | None = None,
+                    channel_axis: int = -1) -> np.ndarray: ...
+def normalize_color(color: torch.Tensor | ArrayLike, cfg: NormalizationConfig | None = None,
+                    channel_axis: int = -1) -> torch.Tensor | np.ndarray:
     """(color / 255 - mean) / std per channel; see the module docstring for the modes."""
     cfg = cfg or NormalizationConfig()
     _check_mode(cfg)
@@ -78,7 +90,13 @@ def normalize_color(color: Any, cfg: NormalizationConfig | None = None, channel_
     return np.moveaxis((x - mean) / std, -1, channel_axis).astype(np.float32, copy=False)
 
 
-def normalize_depth(height: Any, cfg: NormalizationConfig | None = None):
+@overload
+def normalize_depth(height: torch.Tensor, cfg: NormalizationConfig | None = None
+                    ) -> torch.Tensor: ...
+@overload
+def normalize_depth(height: ArrayLike, cfg: NormalizationConfig | None = None) -> np.ndarray: ...
+def normalize_depth(height: torch.Tensor | ArrayLike, cfg: NormalizationConfig | None = None
+                    ) -> torch.Tensor | np.ndarray:
     """(height - mean) / std of a height map in metres, shape (..., H, W)."""
     cfg = cfg or NormalizationConfig()
     _check_mode(cfg)
