@@ -33,7 +33,7 @@ iteration <= 0.5 s on any CPU.
 
 ``quick=true`` times each figure once (after one warm-up for the cheap ones), skips the paper
 preset's other variants, label timing and memory run, and extrapolates VPG from one
-rotation. Timings on a shared CPU vary several-fold with the load of other processes (OpenMP
+rotation. Timings on a shared CPU vary with the load of other processes (OpenMP
 threads wait for a preempted sibling): each row notes the load average at the start.
 """
 
