@@ -565,3 +565,19 @@ def test_landing_rule_pickles_and_checks_as_the_workcell_does():
     assert 0 < sum(verdicts) < len(verdicts)  # both kinds occur: the comparison means something
     assert Workcell(FakeDevice(), gripper, FakeDevice(), ws,
                     PrimitiveConfig()).landing_rule() is None
+
+
+def test_action_listeners_hear_each_action_before_and_after():
+    """``action_listeners`` are called with ``(action, None)`` before the primitive runs and
+    ``(action, outcome)`` once it is over (after the scene has taken out what a grasp lifted)."""
+    scene = FakeScene(n=2)
+    cell, calls = make_cell(scene=scene)
+    heard = []
+    cell.action_listeners.append(
+        lambda action, outcome: heard.append((action.primitive, len(calls), scene.n,
+                                              outcome and outcome.removed)))
+    h = hm(np.zeros((224, 224), np.float32))
+    cell.execute(Action("grasp", 0, 5, 5, 1.0), h)
+    cell.execute(Action("push", 0, 5, 5, 1.0), h)
+    assert heard == [("grasp", 0, 2, None), ("grasp", 1, 1, 1),
+                     ("push", 1, 1, None), ("push", 2, 1, 0)]
