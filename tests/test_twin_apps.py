@@ -111,7 +111,9 @@ def test_eval_on_the_twin_runs_a_test_case_through_a_fault(hydra_ctx, tmp_path, 
         assert steps == list(range(len(steps)))
     first = [r for r in rows if r["run"] == 0]
     assert len(first) == 1 and first[0]["fault"] and first[0]["reset"] == "fault"
-    assert all(r["fault"] is None for r in rows if r["run"] == 1)
+    # the injected drop hit run 0 only; which actions run 1 takes depends on the timing of its
+    # observations, and a grasp the policy drives into the clutter may protective-stop it
+    assert not any("ConnectionLost" in (r["fault"] or "") for r in rows if r["run"] == 1)
 
 
 def test_an_unknown_test_case_on_the_twin_is_one_line(hydra_ctx, tmp_path):
