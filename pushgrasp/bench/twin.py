@@ -4,7 +4,9 @@
   most 10 actions (quick: 2), seed 0, through ``pushgrasp.apps.eval.evaluate`` (policy loading
   not timed; building the cell, the episode and its online learning timed), on ``robot=sim``
   and on ``robot=twin`` at ``time_scale`` 1 and 4 (a protective stop during the run is unlocked
-  without asking: ``robot.confirm_unlock=true``). Each row notes the actions taken.
+  without asking: ``robot.confirm_unlock=true``). Each row notes the actions taken and the time
+  per action: the twin's actions follow from its own observations, so a run on it may take
+  other actions than the simulation's.
 * **Late RTDE packages while MuJoCo renders the camera**, at 500 Hz (e-Series) and 125 Hz
   (CB3): the twin's controller streams ``rtde.DEFAULT_OUTPUTS`` at its rate to an RTDE client
   in the same process (as the adapters are) for 10 s (quick: 3 s) while the main thread reads
@@ -151,7 +153,7 @@ def run(quick: bool = False) -> list[Measurement]:
             continue
         rows.append(Measurement(SUITE, name, secs, "s",
                                 note=f"{SCENARIO}, seed 0, {n} actions (at most {actions}), "
-                                     "online learning on"))
+                                     f"{secs / max(n, 1):.1f} s per action, online learning on"))
     seconds = 3.0 if quick else 10.0
     for rate in RATES:
         for render in (True, False):
