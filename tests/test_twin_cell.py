@@ -22,6 +22,7 @@ from pushgrasp.hal.real import urscript as us
 from pushgrasp.hal.sim.objects import ObjectSpec
 from pushgrasp.hal.twin.cell import TwinCell
 from pushgrasp.hal.twin.config import TwinConfig
+from pushgrasp.kinematics import dh
 from pushgrasp.perception.heightmap import heightmaps
 
 pytestmark = pytest.mark.usefixtures("no_leaked_threads")
@@ -187,3 +188,23 @@ def test_runtime_state_is_reported(cell):
     cell.arm.connection.script.send(us.program(["sleep(1.0)"]))
     wait_until(lambda: cell.arm.connection.state()["runtime_state"] == rtde.RUNTIME_PLAYING,
                what="the program playing")
+
+
+def test_mujoco_tracks_the_commanded_samples_within_2mm(cell):
+    """The arm follows the controller's commanded joint samples (a grasp's servoj stream): the
+    flange, by the package's FK of MuJoCo's joints, within 2 mm of the command's at each tick."""
+    errors = []
+    step = cell.plant.step
+
+    def recording_step(dt, q, qd, qdd):
+        step(dt, q, qd, qdd)
+        if np.abs(qd).max() > 1e-6:  # moving
+            errors.append(np.linalg.norm(dh.fk(np.asarray(q))[:3, 3] - dh.fk(cell.plant.q)[:3, 3]))
+
+    cell.plant.step = recording_step
+    cell.scene.place(cube_at(-0.5, 0.03))
+    T = cube_pose(cell)
+    assert primitives.grasp(cell.arm, cell.gripper, T[0, 3], T[1, 3], T[2, 3] + CUBE / 2, 0.0,
+                            cell.workspace, CFG)
+    assert len(errors) > 500  # ticks of motion
+    assert max(errors) < 0.002

@@ -3,7 +3,10 @@
 :class:`MujocoPlant` follows the controller's commanded joint samples with the simulation's own
 arm controller (``SimWorld``: computed torque on MuJoCo's inverse dynamics, eq. 29), stepping the
 physics ``1/rate / timestep`` times per controller tick (one step at 500 Hz, four at 125 Hz with
-the default 2 ms step), the commanded position interpolated linearly across the steps of a tick.
+the default 2 ms step). A tick's sample is where the arm should be at the tick's end: each step
+tracks the command of the time it starts at (the last sample, interpolated linearly toward this
+one), with the tick's velocity and acceleration as feed-forward, as ``SimArm.execute`` steps its
+trajectory (a target one tick ahead would make the arm lead its command by a tick of travel).
 What it reports is MuJoCo's: ``q``/``qd`` are ``qpos``/``qvel`` of the arm, the tool pose is
 ``tool0``'s body pose (MuJoCo's world frame is the UR base frame), the contact force is the net
 contact force on the RG2 (housing and fingers, ``cfrc_ext``) in base, read once per tick.
@@ -137,9 +140,8 @@ class MujocoPlant:
         qd, qdd = np.array(qd, dtype=float), np.array(qdd, dtype=float)
         n = self.substeps
         try:
-            for i in range(1, n + 1):
-                target = q if n == 1 else self._q_prev + (q - self._q_prev) * (i / n)
-                w.set_arm_target(target, qd, qdd)
+            for i in range(n):  # each step tracks the command of the time it starts at
+                w.set_arm_target(self._q_prev + (q - self._q_prev) * (i / n), qd, qdd)
                 w.step_once()
         except SimulationFault as exc:
             log.warning("twin: %s", exc)
