@@ -428,3 +428,21 @@ def test_contact_force_over_the_limit_is_a_protective_stop(client):
         time.sleep(0.01)
     assert ("fault", "force_limit") in [(k, v) for _, k, v in fake.events]
     assert fake.runtime_state == rtde.RUNTIME_PAUSED
+
+
+class FailingPlant(KinematicPlant):
+    def step(self, dt, q, qd, qdd):
+        raise RuntimeError("gearbox gone")
+
+
+def test_a_failing_plant_is_a_robot_fault_not_a_dead_controller():
+    with FakeURController(plant=FailingPlant(DEFAULT_Q0)) as fake:
+        c = Client(fake)
+        try:
+            s0 = c.rtde.wait_for_state(0)
+            s1 = c.rtde.wait_for_state(s0.seq + 10)  # the clock and the stream go on
+            assert s1["safety_mode"] == 9
+            faults = [(k, v) for _, k, v in fake.events if k == "fault"]
+            assert faults == [("fault", "plant: gearbox gone")]  # recorded once
+        finally:
+            c.close()

@@ -437,7 +437,14 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
             self.qd_cmd = (self.q_cmd - q_prev) / self.dt
             qdd_cmd = (self.qd_cmd - self._qd_prev) / self.dt
             self._qd_prev = self.qd_cmd.copy()
-            self.plant.step(self.dt, self.q_cmd, self.qd_cmd, qdd_cmd)
+            try:
+                self.plant.step(self.dt, self.q_cmd, self.qd_cmd, qdd_cmd)
+            except Exception as exc:  # a failing plant faults the robot, never the controller
+                if self.safety_mode != 9:
+                    log.error("fake controller: the plant failed (%s): robot fault", exc)
+                    self.events.append((self.timestamp, "fault", f"plant: {exc}"))
+                    self.safety_mode = 9  # SAFETY_MODE_FAULT
+                    self._halt(rtde.RUNTIME_STOPPED)
             self.trace.append((self.timestamp, np.array(self.plant.q, dtype=np.float64)))
             self._check_force_limit()
             if self._pending_fault is not None and prog is not None and prog.moves:
