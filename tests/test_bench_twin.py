@@ -68,8 +68,8 @@ def test_an_evaluation_run_on_the_twin_is_timed_and_stops_the_controller_it_buil
     import threading
 
     before = {t.ident for t in threading.enumerate() if t.name == "fake-ur-physics"}
-    seconds, actions = bench.eval_run_seconds(["robot=twin", "robot.time_scale=4",
-                                               "robot.real.camera.warmup_frames=1"], 1)
-    assert seconds > 0 and actions == 1
+    seconds, actions, faults = bench.eval_run_seconds(["robot=twin", "robot.time_scale=4",
+                                                       "robot.real.camera.warmup_frames=1"], 1)
+    assert seconds > 0 and actions == 1 and faults in (0, 1)
     left = {t.ident for t in threading.enumerate() if t.name == "fake-ur-physics"} - before
     assert not left, "the twin's 500 Hz loop must not outlive the evaluation"

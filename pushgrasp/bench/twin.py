@@ -72,9 +72,10 @@ def _compose_eval(overrides: list[str]):
         return compose("eval", overrides=overrides)
 
 
-def eval_run_seconds(robot: list[str], max_actions: int, seed: int = 0) -> tuple[float, int]:
-    """(wall seconds, actions) of one evaluation run of ``SCENARIO`` on the robot given by the
-    ``robot`` overrides (see module docstring)."""
+def eval_run_seconds(robot: list[str], max_actions: int, seed: int = 0
+                     ) -> tuple[float, int, int]:
+    """(wall seconds, actions, faulted actions) of one evaluation run of ``SCENARIO`` on the
+    robot given by the ``robot`` overrides (see module docstring)."""
     from pushgrasp.apps.eval import evaluate, merged_model_config, with_shipped_policy
     from pushgrasp.apps.policy import greedy_policy
 
@@ -88,8 +89,9 @@ def eval_run_seconds(robot: list[str], max_actions: int, seed: int = 0) -> tuple
         paths = evaluate(cfg, policy, out)
         seconds = time.perf_counter() - t0
         with open(paths["episodes"]) as f:
-            actions = sum(1 for line in f if line.strip() and json.loads(line).get("primitive"))
-    return seconds, actions
+            rows = [json.loads(line) for line in f if line.strip()]
+    actions = [r for r in rows if r.get("primitive")]
+    return seconds, len(actions), sum(1 for r in actions if r.get("fault"))
 
 
 def stream_while_rendering(rate: float, seconds: float, render: bool,
@@ -147,13 +149,14 @@ def run(quick: bool = False) -> list[Measurement]:
                          ("twin, time_scale 4", ["robot=twin", "robot.time_scale=4", UNLOCK])):
         name = f"one evaluation run, {label}"
         try:
-            secs, n = eval_run_seconds(robot, actions)
+            secs, n, faults = eval_run_seconds(robot, actions)
         except Exception as exc:  # one failed measurement is a row; the others still run
             rows.append(_failed(name, exc))
             continue
         rows.append(Measurement(SUITE, name, secs, "s",
-                                note=f"{SCENARIO}, seed 0, {n} actions (at most {actions}), "
-                                     f"{secs / max(n, 1):.1f} s per action, online learning on"))
+                                note=f"{SCENARIO}, seed 0, {n} actions (at most {actions}, "
+                                     f"{faults} faulted), {secs / max(n, 1):.1f} s per action, "
+                                     "online learning on"))
     seconds = 3.0 if quick else 10.0
     for rate in RATES:
         for render in (True, False):
