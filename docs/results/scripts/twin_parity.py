@@ -1,25 +1,32 @@
-"""twin_parity.py SIM_DIR TWIN_DIR: the shipped policy on robot=sim and robot=twin side by side.
+"""twin_parity.py SIM_DIR TWIN_DIR [MORE_DIRS]: evaluations of the shipped policy side by side.
 
-Reads the two evaluations' report.json and episodes.jsonl (the same scenarios, runs and seed)
-and prints a markdown table per scenario: completion with its 95 % Wilson interval, pooled grasp
-success with its Wilson interval (successful grasps / grasp attempts), actions, how the runs
-ended, and the twin's faulted actions by kind; then whether the twin's completion lies inside
-the sim's interval.
+Reads each evaluation's episodes.jsonl (the same scenarios, runs and seed on robot=sim and
+robot=twin; a run still in progress counts only its finished runs: a run is finished once a later
+one has begun or the evaluation wrote report.json) and prints a markdown table per scenario:
+completion with its 95 % Wilson interval, pooled grasp success with its Wilson interval
+(successful grasps / grasp attempts), actions, and the faulted actions by kind; then whether each
+later directory's completion lies inside the first's interval.
 Example: python docs/results/scripts/twin_parity.py runs/parity/sim runs/parity/twin"""
 import collections
 import json
 import os
 import sys
 
-from pushgrasp.learning.metrics import wilson_interval
+from pushgrasp.learning.metrics import metrics_from_log, wilson_interval
 
 
-def load(path: str) -> tuple[dict, list[dict]]:
-    with open(os.path.join(path, "report.json")) as f:
-        report = json.load(f)
+def finished_rows(path: str) -> list[dict]:
+    rows = []
     with open(os.path.join(path, "episodes.jsonl")) as f:
-        rows = [json.loads(line) for line in f if line.strip()]
-    return report, rows
+        for line in f:
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:  # the line being written
+                pass
+    if not os.path.isfile(os.path.join(path, "report.json")) and rows:
+        last = (rows[-1]["scenario"], rows[-1]["run"])
+        rows = [r for r in rows if (r["scenario"], r["run"]) != last]
+    return rows
 
 
 def share(k: int, n: int) -> str:
@@ -29,31 +36,34 @@ def share(k: int, n: int) -> str:
     return f"{100.0 * k / n:.1f} ({lo:.1f}-{hi:.1f})"
 
 
-(sim, sim_rows), (twin, twin_rows) = load(sys.argv[1]), load(sys.argv[2])
-print("| scenario | robot | runs | completion % (95 % CI) | grasp success % (95 % CI) | "
-      "actions | runs ended by | faulted actions |")
-print("|---|---|---|---|---|---|---|---|")
+dirs = sys.argv[1:]
+logs = {d: finished_rows(d) for d in dirs}
+metrics = {d: metrics_from_log(rows) for d, rows in logs.items()}
+print("| scenario | evaluation | runs | completion % (95 % CI) | grasp success % (95 % CI) | "
+      "actions | faulted actions |")
+print("|---|---|---|---|---|---|---|")
 verdicts = []
-for name in sim["scenarios"]:
-    for label, report, rows in (("sim", sim, sim_rows), ("twin", twin, twin_rows)):
-        sc = report["scenarios"].get(name)
-        if sc is None:
-            print(f"| {name} | {label} | - | not run | | | | |")
+for name in metrics[dirs[0]]:
+    for d in dirs:
+        m = metrics[d].get(name)
+        label = os.path.basename(os.path.normpath(d))
+        if m is None:
+            print(f"| {name} | {label} | 0 | not run | | | |")
             continue
-        m, runs = sc["metrics"], sc["runs"]
-        done = sum(bool(r["completed"]) for r in runs)
-        ended = collections.Counter(r["ended_by"] for r in runs)
-        faults = collections.Counter(str(r["fault"]).split(":")[0] for r in rows
+        done = round(m.completion * m.runs / 100.0)
+        faults = collections.Counter(str(r["fault"]).split(":")[0] for r in logs[d]
                                      if r["scenario"] == name and r["fault"])
-        print(f"| {name} | {label} | {len(runs)} | {share(done, len(runs))} | "
-              f"{share(m['grasp_successes'], m['grasp_attempts'])} | {m['actions']} | "
-              f"{', '.join(f'{k} {v}' for k, v in sorted(ended.items()))} | "
+        print(f"| {name} | {label} | {m.runs} | {share(done, m.runs)} | "
+              f"{share(m.grasp_successes, m.grasp_attempts)} | {m.actions} | "
               f"{', '.join(f'{k} {v}' for k, v in sorted(faults.items())) or '-'} |")
-    if name in twin["scenarios"]:
-        s, t = sim["scenarios"][name]["metrics"], twin["scenarios"][name]["metrics"]
-        inside = s["completion_low"] - 1e-9 <= t["completion"] <= s["completion_high"] + 1e-9
-        verdicts.append(f"{name}: twin completion {t['completion']:.1f} % "
-                        f"{'inside' if inside else 'OUTSIDE'} the sim's "
-                        f"{s['completion_low']:.1f}-{s['completion_high']:.1f} %")
+    base = metrics[dirs[0]][name]
+    for d in dirs[1:]:
+        m = metrics[d].get(name)
+        if m is not None:
+            inside = base.completion_low - 1e-9 <= m.completion <= base.completion_high + 1e-9
+            verdicts.append(f"{name}: {os.path.basename(os.path.normpath(d))} completion "
+                            f"{m.completion:.1f} % {'inside' if inside else 'OUTSIDE'} the "
+                            f"{os.path.basename(os.path.normpath(dirs[0]))} interval "
+                            f"{base.completion_low:.1f}-{base.completion_high:.1f} %")
 print()
 print("\n".join(verdicts))
