@@ -150,16 +150,18 @@ def test_unknown_urscript_is_a_script_error_not_a_traceback(cell):
 @pytest.mark.parametrize("scale, rate, substeps", [(1.0, 500.0, 1), (4.0, 125.0, 4)])
 def test_time_scale_and_rate_drive_the_clock(scale, rate, substeps):
     with TwinCell(TwinConfig(time_scale=scale, controller_rate=rate), seed=0) as c:
-        s0 = c.arm.connection.state()
+        conn = c.arm.connection
+        s0 = conn.next_state(conn.state().seq)  # a package just arrived: not a stale one
         w0 = time.monotonic()
         time.sleep(0.5)
-        s1 = c.arm.connection.state()
+        s1 = conn.next_state(conn.state().seq)
         wall = time.monotonic() - w0
     assert c.plant.substeps == substeps  # 2 ms physics steps per controller tick
     elapsed = s1.timestamp - s0.timestamp
     ticks = round(elapsed * rate)
     assert elapsed == pytest.approx(ticks / rate, abs=1e-9)  # whole ticks of 1/rate
-    assert elapsed <= scale * wall + 0.02  # never faster than time_scale x wall time
+    # never faster than time_scale x wall time (a late loop catches up at most 20 ms of wall)
+    assert elapsed <= scale * (wall + 0.02) + 2 / rate
     assert elapsed > 0.5 * scale * wall  # and not far behind it (a loaded machine lags)
 
 
