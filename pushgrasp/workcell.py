@@ -49,7 +49,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pushgrasp.hal.interfaces import Arm, Camera, Gripper, HardwareError, OutOfWorkspace, Scene
+from pushgrasp.hal.interfaces import (
+    Arm,
+    Camera,
+    Gripper,
+    HardwareError,
+    OutOfWorkspace,
+    Scene,
+    SceneSampler,
+)
 from pushgrasp.workspace import Workspace
 
 if TYPE_CHECKING:  # imported for types only; the real modules load lazily (see _default_*)
@@ -217,22 +225,17 @@ class Workcell:
     """Observe heightmaps and execute push/grasp actions on a robot, simulated or real.
 
     ``scene`` is the simulation's scene manager (``hal.sim``), or None on the real robot.
-    ``testcase`` (a list of ``hal.sim.objects.ObjectSpec``) makes ``reset()`` reload a test case
-    instead of dropping ``n_objects`` random training blocks (the paper trains with 10);
-    ``shapes`` drops those library shapes instead (``resting``: upright at random yaws);
-    ``border_share`` of them start at the workspace border (``scenario.border_share``);
-    ``layout="packed"`` places them in clusters packed 2 mm apart (``scenario.layout``).
+    ``sampler`` (``hal.sim.samplers``: a random or border drop, packed grids, a test case) is how
+    ``reset()`` arranges the scene, resized to ``n_objects`` objects (the paper trains with 10);
+    None: ``n_objects`` random training blocks dropped.
     """
 
     def __init__(self, arm: Arm, gripper: Gripper, camera: Camera, workspace: Workspace,
                  primitive_cfg: Any, cfg: WorkcellConfig | None = None, scene: Scene | None = None,
-                 testcase: Sequence[Any] | None = None, n_objects: int = 10, seed: int = 0,
+                 sampler: SceneSampler | None = None, n_objects: int = 10, seed: int = 0,
                  heightmap_fn: Callable | None = None, push_fn: Callable | None = None,
                  grasp_fn: Callable | None = None,
-                 manual_reset: Callable[[str], Any] | None = None,
-                 shapes: Sequence[str] | None = None, resting: bool = False,
-                 border_share: float = 0.0, border_band: float = 0.03,
-                 layout: str = "drop") -> None:
+                 manual_reset: Callable[[str], Any] | None = None) -> None:
         self.arm, self.gripper, self.camera = arm, gripper, camera
         self.workspace = workspace
         self.primitive_cfg = primitive_cfg
@@ -240,17 +243,11 @@ class Workcell:
         # what the heightmaps cover: the workspace and the view margin around it
         self.view = workspace.grown(self.cfg.view_margin_pixels)
         self.scene = scene
-        self.testcase = list(testcase) if testcase is not None else None
+        self.sampler = sampler
         if n_objects < 1:
             raise ValueError(f"a workcell drops at least 1 object on reset, got n_objects="
                              f"{n_objects}")
         self.n_objects = int(n_objects)
-        self.shapes = tuple(shapes) if shapes is not None else None
-        self.resting = bool(resting)
-        self.border_share, self.border_band = float(border_share), float(border_band)
-        if layout not in ("drop", "packed"):
-            raise ValueError(f"layout must be 'drop' or 'packed', got {layout!r}")
-        self.layout = layout
         self.rng = np.random.default_rng(seed)
         self._heightmap_fn = heightmap_fn or _default_heightmaps
         self._push_fn = push_fn or _default_push
@@ -258,9 +255,23 @@ class Workcell:
         self._manual_reset = manual_reset  # real robot: ask the operator (e.g. ``input``)
         self._refused = _refusal_types()
         self._last: Heightmaps | None = None
-        self._expected: int | None = None  # objects that should be in the workspace (sim)
         self._fault: str | None = None
         self.action_listeners: list[ActionListener] = []
+
+    @property
+    def testcase(self) -> list[Any] | None:
+        """The objects every reset places (a test-case sampler), or None where they are drawn."""
+        objects = self.sampler.objects if self.sampler is not None else None
+        return list(objects) if objects is not None else None
+
+    @testcase.setter
+    def testcase(self, objects: Sequence[Any]) -> None:
+        """Place exactly ``objects`` at every reset from now on (e.g. a case moved between
+        runs)."""
+        if self.sampler is None:
+            raise ValueError("this workcell has no scene sampler to place a test case with; "
+                             "build it with sampler=hal.sim.samplers.TestCase(objects)")
+        self.sampler = self.sampler.placing(objects)
 
     # -- construction ------------------------------------------------------------------------
 
@@ -319,9 +330,8 @@ class Workcell:
         t0 = time.perf_counter()
         executed, success, fault = True, False, None
         opening: float | None = None
-        watch = getattr(self.scene, "watch_lifts", None) if action.primitive == "grasp" else None
-        if callable(watch):
-            watch()
+        if self.scene is not None and action.primitive == "grasp":
+            self.scene.watch_lifts()
         try:
             if action.primitive == "grasp":
                 pcfg = self._grasp_cfg(action, heightmaps, z)
@@ -340,7 +350,7 @@ class Workcell:
             fault = f"{type(exc).__name__}: {exc}"
         removed = 0
         if self.scene is not None:
-            fault, removed = self._after_sim_action(action, success, fault)
+            fault, removed = self._after_sim_action(self.scene, action, success, fault)
         elif success:  # real robot: the primitive ends at home, outside the workspace: drop it
             self.gripper.open()
         self._fault = fault or self._fault
@@ -358,9 +368,8 @@ class Workcell:
 
     def objects_pushed_out(self) -> int | None:
         """Objects of the scene that left the workspace other than in the hand: pushed, knocked
-        or thrown out (simulation; None on the real robot or a scene that cannot tell)."""
-        objects_out = getattr(self.scene, "objects_out", None)
-        return len(objects_out()) if callable(objects_out) else None
+        or thrown out (simulation; None on the real robot)."""
+        return len(self.scene.objects_out()) if self.scene is not None else None
 
     def needs_reset(self) -> str | None:
         """Why the cell must be reset: ``"fault"``, ``"object out of workspace"``,
@@ -368,14 +377,9 @@ class Workcell:
         if self._fault is not None:
             return RESET_FAULT
         if self.scene is not None:
-            left = self.objects_left()
-            objects_out = getattr(self.scene, "objects_out", None)
-            if callable(objects_out):  # the scene names objects off the workspace or table
-                if objects_out():
-                    return RESET_OUT
-            elif self._expected is not None and left < self._expected:
+            if self.scene.objects_out():  # objects off the workspace or the table
                 return RESET_OUT
-            return RESET_EMPTY if left == 0 else None
+            return RESET_EMPTY if self.scene.count_in_workspace() == 0 else None
         if self._last is None:
             return None
         m = self.cfg.view_margin_pixels  # objects in the view margin lie outside the workspace
@@ -385,9 +389,10 @@ class Workcell:
         return RESET_EMPTY if occupied < self.cfg.empty_pixels else None
 
     def reset(self, n_objects: int | None = None) -> None:
-        """Simulation: reload the test case, or drop ``n_objects`` (default ``self.n_objects``)
-        random training blocks. Real robot: open the gripper and wait for the operator to
-        re-spread the objects (``manual_reset(message)``, e.g. ``input``; None: do not wait)."""
+        """Simulation: a new scene from the sampler for ``n_objects`` (default
+        ``self.n_objects``; a test case places its own objects). Real robot: open the gripper
+        and wait for the operator to re-spread the objects (``manual_reset(message)``, e.g.
+        ``input``; None: do not wait)."""
         self._fault = None
         self._last = None
         if self.scene is None:
@@ -396,18 +401,8 @@ class Workcell:
                 self._manual_reset(f"[workcell] spread {int(n_objects or self.n_objects)} objects "
                                    f"in the workspace, then press Enter ")
             return
-        if self.testcase is not None:
-            self.scene.place(self.testcase)
-        else:
-            drop = {"shapes": self.shapes} if self.shapes is not None else {}
-            if self.resting:
-                drop["resting"] = True
-            if self.border_share:
-                drop.update(border_share=self.border_share, border_band=self.border_band)
-            if self.layout != "drop":
-                drop["layout"] = self.layout
-            self.scene.reset(int(n_objects or self.n_objects), rng=self.rng, **drop)
-        self._expected = int(self.scene.count_in_workspace())
+        n = int(n_objects or self.n_objects)
+        self.scene.reset(n if self.sampler is None else self.sampler.resized(n), rng=self.rng)
 
     # -- internals ---------------------------------------------------------------------------
 
@@ -469,7 +464,7 @@ class Workcell:
         rule = self.landing_rule()
         return rule(height) if rule is not None else None
 
-    def _after_sim_action(self, action: Action, success: bool, fault: str | None
+    def _after_sim_action(self, scene: Scene, action: Action, success: bool, fault: str | None
                           ) -> tuple[str | None, int]:
         """Detect and recover simulator faults, else take out what the grasp removed; returns
         ``(fault, objects removed)``.
@@ -478,24 +473,20 @@ class Workcell:
         still up or has left the workspace: an object that slipped from the fingers on the way
         home counts as removed wherever it landed (VPG and the paper count a lifted object as
         picked); one that fell back inside the workspace stays in the scene."""
-        lifted_since = getattr(self.scene, "lifted_since_watch", None)
-        lifted = lifted_since() if callable(lifted_since) else []
-        scene_fault = self.scene.check_fault()
+        lifted = scene.lifted_since_watch()
+        scene_fault = scene.check_fault()
         if scene_fault is not None or fault is not None:
-            self.scene.recover()
-            self._expected = None  # the recovered scene is not the one we counted
+            scene.recover()
             return (fault if fault is not None else f"simulator fault: {scene_fault}"), 0
         removed = 0
         if action.primitive == "grasp":
             if lifted:
-                inside = set(self.scene.in_workspace())
+                inside = set(scene.in_workspace())
                 for name in lifted:
                     if name not in inside:
-                        self.scene.remove(name)
+                        scene.remove(name)
                         removed += 1
-            removed += int(self.scene.remove_lifted())
-            if self._expected is not None:
-                self._expected -= removed
+            removed += int(scene.remove_lifted())
             if removed or success:
                 self.gripper.open()
         return None, removed

@@ -42,14 +42,32 @@ class FakeDevice:
 
 
 class FakeScene:
+    """A ``hal.interfaces.Scene`` that counts objects; ``out`` names those pushed out."""
+
     def __init__(self, n=3):
         self.n = n
         self.fault = None
         self.calls = []
         self.lift = 0
+        self.out: list[str] = []
 
     def count_in_workspace(self):
         return self.n
+
+    def in_workspace(self):
+        return [f"object_{i}" for i in range(self.n)]
+
+    def objects_out(self):
+        return list(self.out)
+
+    def watch_lifts(self):
+        self.calls.append("watch")
+
+    def lifted_since_watch(self):
+        return []
+
+    def remove(self, name):
+        raise AssertionError("nothing is lifted out of the workspace in these tests")
 
     def remove_lifted(self):
         removed, self.lift = self.lift, 0
@@ -63,14 +81,13 @@ class FakeScene:
         self.calls.append("recover")
         self.fault = None
 
-    def place(self, specs):
-        self.calls.append(("place", list(specs)))
-        self.n = len(specs)
-
-    def reset(self, n, rng=None):
+    def reset(self, sampler, rng=None):
         assert isinstance(rng, np.random.Generator)
-        self.calls.append(("reset", n))
-        self.n = n
+        if isinstance(sampler, int):
+            self.calls.append(("reset", sampler))
+        else:
+            self.calls.append((type(sampler).__name__, sampler.n_objects))
+        self.n = sampler if isinstance(sampler, int) else sampler.n_objects
 
 
 def hm(height):
@@ -152,10 +169,10 @@ def test_sim_grasp_removes_object_and_reports_empty_workspace():
     cell.reset()
     assert scene.calls == [("reset", 10)] and cell.objects_left() == 10
     scene.n = 1
-    cell._expected = 1
     assert cell.needs_reset() is None
     out = cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
-    assert out.grasp_success and cell.objects_left() == 0
+    assert out.grasp_success and out.removed == 1 and cell.objects_left() == 0
+    assert scene.calls[-1] == "watch"  # the grasp was watched for lifted objects
     assert cell.needs_reset() == RESET_EMPTY
 
 
@@ -164,18 +181,10 @@ def test_sim_object_pushed_out_needs_reset():
     cell, _ = make_cell(scene=scene)
     cell.reset(3)
     cell.execute(Action("push", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
-    assert cell.needs_reset() is None
-    scene.n = 2  # one object left the workspace without being grasped
-    assert cell.needs_reset() == RESET_OUT
-
-
-def test_sim_scene_naming_objects_out():
-    scene = FakeScene()
-    scene.objects_out = lambda: ["block_3"]
-    cell, _ = make_cell(scene=scene)
-    cell.reset(3)
-    assert cell.needs_reset() == RESET_OUT
-    scene.objects_out = lambda: []
+    assert cell.needs_reset() is None and cell.objects_pushed_out() == 0
+    scene.n, scene.out = 2, ["object_2"]  # one object left the workspace without being grasped
+    assert cell.needs_reset() == RESET_OUT and cell.objects_pushed_out() == 1
+    scene.out = []
     assert cell.needs_reset() is None
 
 
@@ -253,12 +262,30 @@ def test_a_view_margin_widens_the_heightmap_and_keeps_targets_and_refusals_in_th
             WorkcellConfig(view_margin_pixels=bad)
 
 
-def test_testcase_reset_reloads_the_case():
+def test_reset_hands_the_scene_its_sampler_resized_to_the_count_asked_for():
+    """A random sampler is resized to ``reset(n)``'s count (the trainer's), a test case places
+    its own objects whatever the count; ``testcase`` swaps in another case (as evaluation's
+    jitter does); without a sampler the scene drops that many training blocks."""
+    from pushgrasp.hal.sim.objects import ObjectSpec
+    from pushgrasp.hal.sim.samplers import BorderDrop, TestCase
+
     scene = FakeScene()
     cell, _ = make_cell(scene=scene)
-    cell.testcase = ["a", "b"]
-    cell.reset()
-    assert scene.calls[-1] == ("place", ["a", "b"]) and cell.objects_left() == 2
+    cell.reset(4)
+    assert scene.calls[-1] == ("reset", 4)
+    with pytest.raises(ValueError, match="no scene sampler"):
+        cell.testcase = []
+    cell.sampler = BorderDrop(26, border_share=0.3)
+    assert cell.testcase is None
+    cell.reset(12)
+    assert scene.calls[-1] == ("BorderDrop", 12) and cell.sampler.n_objects == 26
+    a = ObjectSpec("cube", (1.0, 0.0, 0.0), (-0.5, 0.0, 0.025))
+    b = ObjectSpec("cube", (0.0, 1.0, 0.0), (-0.4, 0.0, 0.025))
+    cell.sampler = TestCase((a,))
+    cell.testcase = [a, b]
+    assert cell.sampler == TestCase((a, b)) and cell.testcase == [a, b]
+    cell.reset(7)
+    assert scene.calls[-1] == ("TestCase", 2) and cell.objects_left() == 2
 
 
 def test_context_manager_connects_all_devices():
@@ -281,10 +308,11 @@ def test_workcell_in_simulation():
     from pushgrasp.hal.sim import SimWorld
     from pushgrasp.hal.sim.config import SimConfig
     from pushgrasp.hal.sim.objects import ObjectSpec
+    from pushgrasp.hal.sim.samplers import TestCase
 
     world = SimWorld(SimConfig(), seed=0)
     cube = ObjectSpec("cube", (0.9, 0.2, 0.2), (-0.5, 0.05, 0.03))
-    cell = Workcell.from_world(world, PrimitiveConfig(), testcase=[cube])
+    cell = Workcell.from_world(world, PrimitiveConfig(), sampler=TestCase((cube,)))
     cell.reset()
     assert cell.objects_left() == 1 and cell.needs_reset() is None
     hm_ = cell.observe()
@@ -326,6 +354,7 @@ def test_object_dropped_on_the_way_home_counts_as_removed():
     from pushgrasp.hal.sim import SimWorld
     from pushgrasp.hal.sim.config import SimConfig
     from pushgrasp.hal.sim.objects import ObjectSpec
+    from pushgrasp.hal.sim.samplers import TestCase
 
     world = SimWorld(SimConfig(), seed=0)
     cube = ObjectSpec("cube", (0.9, 0.2, 0.2), (-0.5, 0.05, 0.025))
@@ -336,7 +365,7 @@ def test_object_dropped_on_the_way_home_counts_as_removed():
         world.step(500)  # 1 s: it lands on the table
         return ok
 
-    cell = Workcell.from_world(world, PrimitiveConfig(), testcase=[cube],
+    cell = Workcell.from_world(world, PrimitiveConfig(), sampler=TestCase((cube,)),
                                grasp_fn=slipping_grasp)
     cell.reset()
     hm_ = cell.observe()
@@ -536,3 +565,19 @@ def test_landing_rule_pickles_and_checks_as_the_workcell_does():
     assert 0 < sum(verdicts) < len(verdicts)  # both kinds occur: the comparison means something
     assert Workcell(FakeDevice(), gripper, FakeDevice(), ws,
                     PrimitiveConfig()).landing_rule() is None
+
+
+def test_action_listeners_hear_each_action_before_and_after():
+    """``action_listeners`` are called with ``(action, None)`` before the primitive runs and
+    ``(action, outcome)`` once it is over (after the scene has taken out what a grasp lifted)."""
+    scene = FakeScene(n=2)
+    cell, calls = make_cell(scene=scene)
+    heard = []
+    cell.action_listeners.append(
+        lambda action, outcome: heard.append((action.primitive, len(calls), scene.n,
+                                              outcome and outcome.removed)))
+    h = hm(np.zeros((224, 224), np.float32))
+    cell.execute(Action("grasp", 0, 5, 5, 1.0), h)
+    cell.execute(Action("push", 0, 5, 5, 1.0), h)
+    assert heard == [("grasp", 0, 2, None), ("grasp", 1, 1, 1),
+                     ("push", 1, 1, None), ("push", 2, 1, 0)]
