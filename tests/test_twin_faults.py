@@ -20,6 +20,7 @@ from pushgrasp.hal.interfaces import HardwareTimeout
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.config import CameraConfig, RealConfig
 from pushgrasp.hal.sim.objects import ObjectSpec
+from pushgrasp.hal.sim.samplers import TestCase
 from pushgrasp.hal.twin.cell import TwinCell
 from pushgrasp.hal.twin.config import TwinConfig
 from pushgrasp.workcell import Action, Workcell
@@ -38,7 +39,8 @@ class Episode:
                                                                 timeout_ms=1000))
         self.cell = TwinCell(TwinConfig(time_scale=4.0, confirm_unlock=True, real=real, **twin),
                              seed=0)
-        self.wc = Workcell.from_world(self.cell, PrimitiveConfig(), testcase=CUBE, n_objects=1)
+        self.wc = Workcell.from_world(self.cell, PrimitiveConfig(), sampler=TestCase(CUBE),
+                                      n_objects=1)
         self.executed: list[Action] = []
         self.before_action: list = []  # callables run as the next action starts
         self.wc.action_listeners.append(self._listen)
