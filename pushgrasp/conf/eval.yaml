@@ -37,6 +37,7 @@ ray:
   address: local    # local | auto | host:port
   num_cpus: null
   cpus_per_actor: 1.0
+  connect_timeout: 30.0   # s: a host:port that does not answer by then stops with one line
 
 logger:
   tensorboard: false   # true: each scenario's metrics as TensorBoard events under output_dir/tb

@@ -79,6 +79,7 @@ ray:
   address: local     # local (this machine) | auto (the cluster this node is in) | host:port
   num_cpus: null     # local: CPUs Ray may use (null: all)
   cpus_per_actor: 1.0
+  connect_timeout: 30.0   # s: a host:port that does not answer by then stops with one line
 learner:
   updates_per_transition: 1.0  # replay ratio: the paper's one update (1 new + 1 replayed) per step
   publish_every: 10            # learner updates between weight broadcasts to the actors

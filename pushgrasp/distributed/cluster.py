@@ -2,11 +2,18 @@
 
 ``connect`` reuses a Ray instance the caller already started (a test's ``ray.init(num_cpus=2)``,
 a notebook's) and says whether it started one itself, so that only that one is shut down.
+
+A ``host:port`` address is first probed with a TCP connection, retried until
+``ray.connect_timeout``: ``ray.init`` itself has no deadline for a head that does not answer (it
+retries its GCS connection for a minute or more, then raises a message that names no setting),
+so an unreachable head gets one line after the configured time instead.
 """
 
 from __future__ import annotations
 
+import socket
 import sys
+import time
 
 from pushgrasp.distributed import require_ray
 from pushgrasp.distributed.config import RayConfig
@@ -21,12 +28,34 @@ def connect(cfg: RayConfig, what: str) -> bool:
     if cfg.address == "local":
         start_local(cfg.num_cpus)
     else:
+        if cfg.address != "auto":
+            wait_for_head(cfg.address, cfg.connect_timeout)
         try:
             ray.init(address=cfg.address, logging_level="warning")
         except ConnectionError as exc:
             raise ValueError(f"ray.address={cfg.address!r}: no Ray cluster there ({exc}); start "
                              "one with `ray start --head` or use ray.address=local") from None
     return True
+
+
+def wait_for_head(address: str, timeout: float) -> None:
+    """Return once ``host:port`` (``ray://`` allowed) accepts a TCP connection; a ``ValueError``
+    naming the address and ``ray.connect_timeout`` if it does not within ``timeout`` s."""
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    host = host.strip("[]")
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            with socket.create_connection((host, int(port)), timeout=min(timeout, 2.0)):
+                return
+        except OSError as exc:
+            if time.monotonic() >= deadline:
+                raise ValueError(f"ray.address={address!r}: no Ray head answered within "
+                                 f"ray.connect_timeout={timeout:g} s ({exc.strerror or exc}); "
+                                 f"start one there with `ray start --head --port={port}`, "
+                                 f"check the address and the firewall, or use "
+                                 f"ray.address=local") from None
+        time.sleep(min(0.2, max(deadline - time.monotonic(), 0.0)))
 
 
 def start_local(num_cpus: int | None = None) -> None:

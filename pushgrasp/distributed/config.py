@@ -4,7 +4,7 @@ not import Ray, so every app can read these sections whether or not the extra is
 
 - ``RayConfig.address``: ``local`` (default: start Ray on this machine, or use the instance a
   caller already started), ``auto`` (join the cluster this machine belongs to) or ``host:port``
-  (a cluster's head node).
+  (a cluster's head node), which must answer within ``connect_timeout`` (30 s).
 - ``LearnerConfig``: how the one learner consumes what ``trainer.actors`` actors send.
 
 Choices where the design of Ape-X leaves room (each is a key):
@@ -37,6 +37,7 @@ class RayConfig:
     address: str = "local"
     num_cpus: int | None = None  # local only: CPUs Ray may use (null: all of this machine's)
     cpus_per_actor: float = 1.0  # CPUs reserved per actor (a workcell and its acting network)
+    connect_timeout: float = 30.0  # s: host:port that does not answer by then is an error
 
     def validate(self) -> None:
         if self.address not in ("local", "auto") and not _HOST_PORT.match(str(self.address)):
@@ -46,6 +47,8 @@ class RayConfig:
             raise ValueError(f"ray.num_cpus must be >= 1 or null, got {self.num_cpus}")
         if not self.cpus_per_actor > 0:
             raise ValueError(f"ray.cpus_per_actor must be > 0, got {self.cpus_per_actor}")
+        if not self.connect_timeout > 0:
+            raise ValueError(f"ray.connect_timeout must be > 0 s, got {self.connect_timeout}")
 
 
 @dataclass
