@@ -39,3 +39,30 @@ def ray_local():
     start_local(num_cpus=2)
     yield ray
     ray.shutdown()
+
+
+@pytest.fixture
+def eval_episodes():
+    """``(cfg, out_dir) -> (paths, rows)``: ``pushgrasp-eval`` run in this process at one torch
+    thread, as each Ray worker of ``workers=N`` runs (on AVX2-only CPUs fp32 convolutions round
+    differently with another thread count), and its episode rows without their wall times: the
+    oracle the distributed evaluations are compared with."""
+    import json
+
+    import torch
+
+    from pushgrasp.apps.eval import run_eval
+
+    def run(cfg, out_dir):
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            paths = run_eval(cfg, str(out_dir))
+        finally:
+            torch.set_num_threads(threads)
+        rows = [json.loads(line) for line in open(paths["episodes"])]
+        for r in rows:
+            r.pop("seconds")
+        return paths, rows
+
+    return run

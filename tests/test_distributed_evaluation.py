@@ -11,11 +11,9 @@ import json
 import cv2
 import numpy as np
 import pytest
-import torch
 from hydra import compose, initialize_config_module
 
 from pushgrasp.apps.config import CONFIG_MODULE, register
-from pushgrasp.apps.eval import run_eval
 from pushgrasp.apps.train import run_train
 
 register()
@@ -24,33 +22,20 @@ TINY = ["model=light", "model.light_channels=[8,16,16]", "model.head_channels=8"
         "model.trunk_stride=8", "model.device=cpu", "progress=false"]
 
 
-def test_workers_give_the_same_episodes_and_report(tmp_path, ray_local):
+def test_workers_give_the_same_episodes_and_report(tmp_path, ray_local, eval_episodes):
     train_dir = tmp_path / "train"
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
         run_train(compose("train", overrides=[*TINY, "iterations=2", f"run_dir={train_dir}",
                                               "plot_every=0", "replay.capacity=4"]))
-        outs = {}
-        threads = torch.get_num_threads()
-        for workers in (0, 2):
+        outs, rows = {}, {}
+        for workers in (0, 2):  # each at one torch thread (conftest.eval_episodes)
             out = tmp_path / f"eval{workers}"
             cfg = compose("eval", overrides=[
                 *TINY, f"checkpoint={train_dir}", "scenarios=[challenging/00,train]", "runs=2",
                 "max_actions=2", "qmap_pngs=1", f"output_dir={out}", f"workers={workers}"])
-            # each worker runs one torch thread; so does the single process here, since on some
-            # CPUs (AVX2) fp32 convolutions round differently with another thread count
-            torch.set_num_threads(1)
-            try:
-                outs[workers] = run_eval(cfg, str(out))
-            finally:
-                torch.set_num_threads(threads)
+            outs[workers], rows[workers] = eval_episodes(cfg, out)
 
-    def episodes(paths):
-        rows = [json.loads(line) for line in open(paths["episodes"])]
-        for r in rows:
-            r.pop("seconds")
-        return rows
-
-    one, two = episodes(outs[0]), episodes(outs[2])
+    one, two = rows[0], rows[2]
     assert len({(r["scenario"], r["run"]) for r in one}) == 4  # 2 scenarios x 2 runs
     assert two == one
     rep = [json.load(open(outs[w]["json"])) for w in (0, 2)]

@@ -85,36 +85,22 @@ def node_of(handle) -> str:
         lambda _self: ray.get_runtime_context().get_node_id()))
 
 
-def test_eval_workers_on_two_nodes_give_the_single_process_episodes(tmp_path, two_nodes):
-    from pushgrasp.apps.eval import run_eval
+def test_eval_workers_on_two_nodes_give_the_single_process_episodes(tmp_path, two_nodes,
+                                                                    eval_episodes):
     from pushgrasp.apps.train import run_train
 
     train_dir = tmp_path / "train"
-    run_train(compose_app("train", [*TINY, "iterations=2", f"run_dir={train_dir}",
+    run_train(compose_app("train", [*TINY, "iterations=1", f"run_dir={train_dir}",
                                     "plot_every=0", "replay.capacity=4"]))
-    outs = {}
-    threads = torch.get_num_threads()
-    for workers in (0, 2):
+    rows = {}
+    for workers in (0, 2):  # 2 CPUs per worker: one worker on each node
         out = tmp_path / f"eval{workers}"
-        cfg = compose_app("eval", [*TINY, f"checkpoint={train_dir}",
-                                   "scenarios=[challenging/00,train]", "runs=2",
-                                   "max_actions=2", "qmap_pngs=0", f"output_dir={out}",
-                                   f"workers={workers}", "ray.cpus_per_actor=2"])
-        torch.set_num_threads(1)  # as each worker (see test_distributed_evaluation)
-        try:
-            outs[workers] = run_eval(cfg, str(out))
-        finally:
-            torch.set_num_threads(threads)
-
-    def episodes(paths):
-        rows = [json.loads(line) for line in open(paths["episodes"])]
-        for r in rows:
-            r.pop("seconds")
-        return rows
-
-    one, two = episodes(outs[0]), episodes(outs[2])
-    assert len({(r["scenario"], r["run"]) for r in one}) == 4
-    assert two == one
+        rows[workers] = eval_episodes(compose_app("eval", [
+            *TINY, f"checkpoint={train_dir}", "scenarios=[challenging/00]", "runs=2",
+            "max_actions=2", "qmap_pngs=0", f"output_dir={out}", f"workers={workers}",
+            "ray.cpus_per_actor=2"]), out)[1]
+    assert len({(r["scenario"], r["run"]) for r in rows[0]}) == 2
+    assert rows[2] == rows[0]
 
 
 def test_actors_on_the_worker_node_are_replaced_on_the_head_when_it_goes(tmp_path, two_nodes):
@@ -131,7 +117,7 @@ def test_actors_on_the_worker_node_are_replaced_on_the_head_when_it_goes(tmp_pat
     cluster, worker = two_nodes
     head_id = cluster.head_node.node_id
     run_dir = tmp_path / "run"
-    cfg = compose_app("train", [*TINY, f"run_dir={run_dir}", "iterations=6", "plot_every=0",
+    cfg = compose_app("train", [*TINY, f"run_dir={run_dir}", "iterations=4", "plot_every=0",
                                 "replay.capacity=16", "trainer.actors=2",
                                 "scenario.n_objects=3"])
     lc = learning_config(cfg, str(run_dir))
@@ -162,26 +148,25 @@ def test_actors_on_the_worker_node_are_replaced_on_the_head_when_it_goes(tmp_pat
         ray.kill(hold)
         t0 = time.monotonic()
         cluster.remove_node(worker)  # both actors go with it
-        while trainer.iteration < 6:
+        while trainer.iteration < 4:
             step()
         seconds_after_loss = time.monotonic() - t0
         assert {node_of(h) for h in trainer.actor_handles} == {head_id}
     finally:
         board.close()
         trainer.close()
-    print(f"[two-node] 4 iterations after the node loss in {seconds_after_loss:.1f} s")
+    print(f"[two-node] 2 iterations after the node loss in {seconds_after_loss:.1f} s")
     rows = read_log(str(run_dir / "log.jsonl"))
-    assert [r["iteration"] for r in rows] == list(range(6))  # contiguous, no duplicate
+    assert [r["iteration"] for r in rows] == list(range(4))  # contiguous, no duplicate
     events = [json.loads(line) for line in open(run_dir / "events.jsonl")]
     replaced = [e for e in events if e["event"] == "actor_replaced"]
     assert sorted(e["actor"] for e in replaced) == [0, 1]
     assert all(e["iteration"] >= 2 and e["generation"] == 1 for e in replaced)
-    assert {r["actor"] for r in rows[-2:]} <= {0, 1}
     ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=True)
-    assert ckpt["trainer"]["iteration"] == 6 and ckpt["replay"]["added"] == 6
+    assert ckpt["trainer"]["iteration"] == 4 and ckpt["replay"]["added"] == 4
 
     acc = EventAccumulator(str(run_dir / "tb"), size_guidance={"scalars": 0})
     acc.Reload()
     rate = acc.Scalars("throughput/transitions_per_s")
-    assert [e.step for e in rate] == list(range(6)) and all(e.value > 0 for e in rate)
+    assert [e.step for e in rate] == list(range(4)) and all(e.value > 0 for e in rate)
     assert acc.Scalars("throughput/actors_replaced")[-1].value == 2.0

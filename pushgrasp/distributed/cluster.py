@@ -4,9 +4,9 @@
 a notebook's) and says whether it started one itself, so that only that one is shut down.
 
 A ``host:port`` address is first probed with a TCP connection, retried until
-``ray.connect_timeout``: ``ray.init`` itself has no deadline for a head that does not answer (it
-retries its GCS connection for a minute or more, then raises a message that names no setting),
-so an unreachable head gets one line after the configured time instead.
+``ray.connect_timeout``: ``ray.init`` itself has no deadline for a head that does not answer (Ray
+2.61 here was still retrying its GCS connection after 200 s), so an unreachable head gets one
+line after the configured time instead.
 """
 
 from __future__ import annotations
