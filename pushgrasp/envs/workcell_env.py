@@ -39,9 +39,10 @@ machines without a GPU) cannot fork a renderer (the child waits for llvmpipe's t
 fork does not copy): there pass ``vector_kwargs={"context": "forkserver"}`` (or ``"spawn"``).
 
 The cell is the one ``pushgrasp-eval`` builds (``apps.build``); a run of the environment and of
-the app give the same episode for the same actions. Where the issue was silent: an action that
-the cell refuses (a pixel in the view margin, an unreachable target) is a failed action that
-moves nothing (``info["executed"] = False``); ``step`` after the end of an episode is refused.
+the app give the same episode for the same actions. Choices where Gymnasium leaves room: an
+action that the cell refuses (a pixel in the view margin, an unreachable target) is a failed
+action that moves nothing (``info["executed"] = False``); ``step`` after the end of an episode
+is refused.
 """
 
 from __future__ import annotations
@@ -239,7 +240,7 @@ class PushGraspEnv(gym.Env):
             cell.disconnect()
             self._cell = None
 
-    # -- helpers ---------------------------------------------------------------------------
+    # -- actions and observations --------------------------------------------------------
     def action(self, action: Any) -> Action:
         """The workcell's :class:`~pushgrasp.workcell.Action` of a ``MultiDiscrete`` action;
         ``ValueError`` naming the field outside its range."""
