@@ -51,3 +51,30 @@ def pytest_sessionstart():
         pytest.exit("MuJoCo renders headless through EGL and libEGL.so.1 is missing: install it "
                     "with `sudo apt-get install -y libegl1 libgl1` (make test does it as root)",
                     returncode=1)
+
+
+@pytest.fixture
+def eval_episodes():
+    """``(cfg, out_dir) -> (paths, rows)``: ``pushgrasp-eval`` run in this process at one torch
+    thread, as each Ray worker of ``workers=N`` runs (on AVX2-only CPUs fp32 convolutions round
+    differently with another thread count), and its episode rows without their wall times: the
+    oracle the distributed evaluations are compared with."""
+    import json
+
+    import torch
+
+    from pushgrasp.apps.eval import run_eval
+
+    def run(cfg, out_dir):
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            paths = run_eval(cfg, str(out_dir))
+        finally:
+            torch.set_num_threads(threads)
+        rows = [json.loads(line) for line in open(paths["episodes"])]
+        for r in rows:
+            r.pop("seconds")
+        return paths, rows
+
+    return run
