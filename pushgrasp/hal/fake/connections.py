@@ -31,7 +31,8 @@ def listen(port: int = 0, who: str = "fake controller") -> socket.socket:
 
 
 class ClientConnection:
-    """One accepted client socket (RTDE, URScript or dashboard) and its RTDE connection state (recipes, started or paused)."""
+    """One accepted client socket (RTDE, URScript or dashboard) and its RTDE state (recipes,
+    started or paused)."""
 
     def __init__(self, sock: socket.socket, kind: str = "rtde") -> None:
         self.sock = sock
