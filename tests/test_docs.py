@@ -59,7 +59,7 @@ def test_every_reproduce_command_resolves_its_keys(command, tmp_path):
     words = shlex.split(command.replace("<VPG>", str(tmp_path)))
     app, overrides = words[0], words[1:]
     if app == "pushgrasp-plot":
-        logs = [w for w in overrides if not w.startswith("-") and not w.isdigit()]
+        logs = [w for w in overrides if w.endswith((".jsonl", ".jsonl.gz"))]
         assert logs and all(os.path.isfile(os.path.join(ROOT, w)) for w in logs), logs
         return
     assert app in HYDRA_APPS, command
