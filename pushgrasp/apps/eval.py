@@ -1,10 +1,16 @@
 """``pushgrasp-eval``: the paper's evaluation protocol (section 3.4.7) for a trained checkpoint.
 
+    pushgrasp-eval                                  # preset=recommended, the shipped policy
+    pushgrasp-eval preset=paper                     # the paper's primitives, selection, protocol
     pushgrasp-eval checkpoint=runs/train/<run>                  # every scenario, 30 runs each
     pushgrasp-eval checkpoint=<ckpt.pt> scenarios=[challenging/00,novel/02] runs=5
     pushgrasp-eval checkpoint=<ckpt.pt> scenario=file scenario.testcase=my_case.txt video=true
     pushgrasp-eval checkpoint=<ckpt.pt> workers=8 ray.address=auto     # runs spread over Ray
     pushgrasp-eval checkpoint=<ckpt.pt> scenario=vpg scenario.testcase_dir=<dir>  # VPG's 11 cases
+
+A preset (``conf/preset``: ``recommended``, the default, or ``paper``) names the evaluation's
+primitives, selection rules, heightmap view and protocol; the first printed line and the report
+header name it and every override given against it.
 
 For each scenario, ``runs`` runs (VPG: 30) start from the scenario's arrangement (a test case, or
 a fresh seeded drop of random blocks per run) and act greedily (exploration off) until the
