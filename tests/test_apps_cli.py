@@ -109,11 +109,11 @@ def test_help_spells_scenarios_as_they_are_chosen(in_tmp, monkeypatch, capsys):
 
 
 def test_readme_lists_every_group_option_with_the_same_spelling():
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "USAGE.md").read_text()  # the command reference the README links
     para = re.search(r"Groups \(.*?\): (.*?)\.\n\n", readme, re.S)
-    assert para, "README: the 'Groups:' paragraph is missing"
+    assert para, "docs/USAGE.md: the 'Groups:' paragraph is missing"
     text = " ".join(para.group(1).split())
-    for group in ("robot", "model", "scenario", "ablation", "primitives"):
+    for group in ("robot", "model", "scenario", "ablation", "primitives", "preset"):
         listed = re.search(rf"`{group}` \(([^)]*)\)", text)
         assert listed, f"README does not list the options of {group}"
         options = re.findall(r"`([^`]+)`", listed.group(1))
