@@ -28,7 +28,9 @@ Where the contract was silent: a target that control refuses (unreachable, out o
 gives ``executed=False`` with nothing moved; a simulator fault or a hardware error during a
 simulated action is recovered by a scene reset and reported in ``Outcome.fault`` (and
 ``needs_reset()`` answers ``"fault"`` until ``reset()``); on the real robot a hardware error is
-raised, because only the operator can clear a protective stop. On the real robot the workspace
+raised, because only the operator can clear a protective stop. A hardware error while observing
+(a camera stream that stopped) is handled in ``observe()`` for every loop: see
+:meth:`Workcell.observe`. On the real robot the workspace
 counts as empty when fewer than ``empty_pixels`` (300) heightmap pixels are above
 ``empty_height`` (2 cm), as in VPG; in the simulation the scene's object count decides. A grasped
 object is released after the primitive returned home (outside the workspace: put a bin under the
@@ -43,6 +45,7 @@ see ``learning.metrics``); ``objects_pushed_out()`` counts them.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -71,6 +74,12 @@ PRIMITIVES = ("push", "grasp")
 RESET_EMPTY = "empty workspace"
 RESET_OUT = "object out of workspace"
 RESET_FAULT = "fault"
+
+#: times ``observe()`` restarts a camera that gave no frame before it gives up (or, on the real
+#: robot, asks the operator)
+CAMERA_RESTARTS = 3
+
+log = logging.getLogger(__name__)
 
 
 def rotation_theta(rotation: int, num_rotations: int = N_ROTATIONS) -> float:
@@ -109,6 +118,9 @@ class Outcome:
     fault: str | None  # a recovered simulator fault or hardware problem, else None
     removed: int = 0  # objects the grasp took out of the scene (simulation; see module doc)
     grasp_opening: float | None = None  # m, the fitted jaw opening (primitives.grasp_opening=fit)
+    # the cell could not be observed after the action (``Workcell.observe``): the next
+    # heightmaps show the cell after recovery, not what the action left
+    unobserved: bool = False
 
 
 # called by ``Workcell.execute`` with (action, None) as it starts and (action, outcome) at its end
@@ -263,6 +275,7 @@ class Workcell:
         self._refused = _refusal_types()
         self._last: Heightmaps | None = None
         self._fault: str | None = None
+        self._pending: Outcome | None = None  # the last action's outcome, until observed after
         self.action_listeners: list[ActionListener] = []
 
     @property
@@ -308,9 +321,51 @@ class Workcell:
     # -- the contract ------------------------------------------------------------------------
 
     def observe(self) -> Heightmaps:
-        """Capture one RGB-D frame and project it into colour and height heightmaps."""
-        self._last = self._heightmap_fn(self.camera.read(), self.view)
+        """Capture one RGB-D frame and project it into colour and height heightmaps.
+
+        A ``HardwareError`` while reading the frame (a stream that stopped: ``HardwareTimeout``)
+        is handled here, once for every loop: the action executed last is recorded as faulted
+        with the error as its reason (its outcome's ``fault``, unless it already had one, and
+        ``unobserved``; ``needs_reset()`` answers ``"fault"``), the cell recovers as after a
+        faulted action (simulation and twin: ``scene.recover()``, where the twin first brings
+        the robot back and leaves the arm stopped) and the camera is restarted, up to
+        ``CAMERA_RESTARTS`` times. The heightmaps returned then show the recovered cell. On the
+        real robot, when the restarts do not help, the operator is asked (``manual_reset``) and
+        the camera restarted again; without an operator the error is raised. An error right
+        after a reset (no action to fault) only restarts the camera."""
+        try:
+            frame = self.camera.read()
+        except HardwareError as exc:
+            frame = self._recover_camera(exc)
+        self._last = self._heightmap_fn(frame, self.view)
+        self._pending = None
         return self._last
+
+    def _recover_camera(self, error: HardwareError) -> Any:
+        """Record the camera's ``error`` on the pending action, recover the cell and restart
+        the camera; returns the first frame read after the restart (see :meth:`observe`)."""
+        reason = f"{type(error).__name__}: {error}"
+        pending, self._pending = self._pending, None
+        log.warning("workcell: observing failed (%s); restarting the camera", reason)
+        if pending is not None:
+            pending.unobserved = True
+            if pending.fault is None:
+                pending.fault = reason
+            self._fault = self._fault or pending.fault
+            if self.scene is not None:
+                self.scene.recover()
+        while True:
+            for _ in range(CAMERA_RESTARTS):
+                self.camera.disconnect()
+                try:
+                    self.camera.connect()
+                    return self.camera.read()
+                except HardwareError as exc:
+                    error = exc
+            if self.scene is not None or self._manual_reset is None:
+                raise error
+            self._manual_reset(f"[workcell] the camera gives no frame ({type(error).__name__}: "
+                               f"{error}); check it and its USB cable, then press Enter ")
 
     def target(self, action: Action, heightmaps: Heightmaps) -> tuple[float, float, float, float]:
         """Base-frame ``(x, y, z, theta)`` for ``action`` on ``heightmaps`` (see module doc)."""
@@ -363,6 +418,7 @@ class Workcell:
         self._fault = fault or self._fault
         outcome = Outcome(action, (x, y, z), theta, executed, success and fault is None,
                           time.perf_counter() - t0, fault, removed, opening)
+        self._pending = outcome
         for listener in self.action_listeners:
             listener(action, outcome)
         return outcome
@@ -402,6 +458,7 @@ class Workcell:
         ``input``; None: do not wait)."""
         self._fault = None
         self._last = None
+        self._pending = None
         if self.scene is None:
             self.gripper.open()
             if self._manual_reset is not None:

@@ -7,6 +7,8 @@ the transition in replay, and take one SGD step on the new transition plus ``rep
 replayed ones (eqs 36-37), whose priorities are then updated with their new |TD errors|. The
 scene is reset when ``workcell.needs_reset()`` gives a reason (empty workspace, object or arm out
 of the workspace, a fault) or after ``no_change_reset`` consecutive actions without change.
+A transition whose s_t+1 could not be observed (a camera fault, see ``Workcell.observe``) is not
+stored and makes no update: its log row has ``label``, ``loss`` and ``td_error`` None.
 
 Labels of replayed transitions are cached with the target network's version and recomputed only
 after a target sync, so they always equal eq. 34 with the current theta^-.
@@ -367,23 +369,12 @@ class Trainer:
         self._maps = step.next_maps
         self._greedy = agent.action_at(next_action, self._maps)  # the next greedy action
 
-        t0 = time.perf_counter()
-        new = self.replay.add(state.color, state.height, action.primitive, action.rotation,
-                              action.row, action.col, r, nxt.color, nxt.height, terminal, label,
-                              agent.target_version, next_action=next_action)
-        replayed, weights = self.replay.sample(self.cfg.replay.batch_size, self.rng,
-                                               exclude=[new])
-        idx = np.concatenate([[new], replayed]).astype(np.int64)
-        w = np.concatenate([[1.0], weights])
-        labels = np.concatenate([[label], self._labels_for(replayed)]) if replayed.size else \
-            np.array([label])
-        t_label = step.seconds_label + time.perf_counter() - t0
-        t0 = time.perf_counter()
-        b = self.replay.get(idx)
-        b.color[0], b.height[0] = state.color, state.height  # the exact, unquantised state
-        result = agent.learn(b.color, b.height, b.primitive, b.rotation, b.row, b.col, labels, w)
-        self.replay.update_priorities(idx, result.td_errors)
-        t_update = time.perf_counter() - t0
+        if outcome.unobserved:  # s' was not observed (Workcell.observe): nothing to store
+            loss = td_error = label = None
+            t_label, t_update = step.seconds_label, 0.0
+        else:
+            loss, td_error, t_label, t_update = self._store_and_learn(
+                state, action, r, nxt, terminal, label, next_action, step.seconds_label)
 
         row = {
             "iteration": it, "scene": self.scene, "primitive": action.primitive,
@@ -391,7 +382,7 @@ class Trainer:
             "q_value": float(action.q_value), "explored": sel.explored,
             "executed": bool(outcome.executed), "reward": r,
             "grasp_success": bool(outcome.grasp_success), "change_detected": changed,
-            "label": label, "loss": result.loss, "td_error": float(result.td_errors[0]),
+            "label": label, "loss": loss, "td_error": td_error,
             "epsilon": sel.epsilon, "objects_left": wc.objects_left(), "reset_reason": reason,
             "fault": outcome.fault, "seconds_sim": float(outcome.seconds),
             "seconds_perception": t_perc, "seconds_network": t_select + t_label + t_update,
@@ -407,6 +398,31 @@ class Trainer:
             self.scene += 1
         row["seconds_total"] = time.perf_counter() - t_start
         return row, nxt
+
+    def _store_and_learn(self, state: Any, action: Any, r: float, nxt: Any, terminal: bool,
+                         label: float, next_action: np.ndarray | None, seconds_label: float
+                         ) -> tuple[float, float, float, float]:
+        """Store the transition, then one update on it and a replayed batch; returns (loss,
+        its TD error, seconds labelling, seconds updating)."""
+        agent = self.agent
+        t0 = time.perf_counter()
+        new = self.replay.add(state.color, state.height, action.primitive, action.rotation,
+                              action.row, action.col, r, nxt.color, nxt.height, terminal, label,
+                              agent.target_version, next_action=next_action)
+        replayed, weights = self.replay.sample(self.cfg.replay.batch_size, self.rng,
+                                               exclude=[new])
+        idx = np.concatenate([[new], replayed]).astype(np.int64)
+        w = np.concatenate([[1.0], weights])
+        labels = np.concatenate([[label], self._labels_for(replayed)]) if replayed.size else \
+            np.array([label])
+        t_label = seconds_label + time.perf_counter() - t0
+        t0 = time.perf_counter()
+        b = self.replay.get(idx)
+        b.color[0], b.height[0] = state.color, state.height  # the exact, unquantised state
+        result = agent.learn(b.color, b.height, b.primitive, b.rotation, b.row, b.col, labels, w)
+        self.replay.update_priorities(idx, result.td_errors)
+        return (result.loss, float(result.td_errors[0]), t_label,
+                time.perf_counter() - t0)
 
     def _on_sigint(self, signum, frame) -> None:  # noqa: ARG002
         if self._stop:  # second Ctrl-C: give up at once (close() then writes no checkpoint)
