@@ -1,7 +1,8 @@
 """Faults injected on the twin in the middle of an episode of the evaluation loop
 (``apps.eval.run_episode`` over a ``Workcell`` of a ``TwinCell``, a one-cube test case, a
-scripted policy): the action is recorded as faulted with its reason, the arm is left at rest inside
-the safe box, every executed action has exactly one row, and the next run goes on.
+scripted policy) and of the training loop (``learning.trainer.Trainer``, a tiny model): the
+action is recorded as faulted with its reason, the arm is left at rest inside the safe box, every
+executed action has exactly one row, no replay transition is doubled, and the loop goes on.
 
 The oracle of "at rest inside the safe box" is MuJoCo's arm state checked with the adapters'
 own safety box; of "one row per action", the actions the workcell reported to its listeners.
@@ -43,6 +44,7 @@ class Episode:
                                       n_objects=1)
         self.executed: list[Action] = []
         self.before_action: list = []  # callables run as the next action starts
+        self.after_action: list = []  # callables run as the next action has ended
         self.wc.action_listeners.append(self._listen)
         self.wc.connect()
 
@@ -52,6 +54,8 @@ class Episode:
                 self.before_action.pop(0)()
         else:
             self.executed.append(action)
+            while self.after_action:
+                self.after_action.pop(0)()
 
     def policy(self, primitive: str, xy=CUBE_XY):
         row, col = self.wc.view.xy_to_pixel(*xy)
@@ -165,14 +169,108 @@ def test_controller_restarted_between_two_runs(episode):
     assert_stopped_in_the_safe_box(e.cell)
 
 
-def test_camera_frames_stopping_2s_is_a_hardware_timeout_then_frames_resume(episode):
+def count_camera_connects(e: Episode) -> list[int]:
+    """A one-item list counting the camera adapter's ``connect()`` calls from now on."""
+    calls, connect = [0], e.cell.camera.connect
+
+    def counted() -> None:
+        calls[0] += 1
+        connect()
+
+    e.cell.camera.connect = counted
+    return calls
+
+
+def test_camera_frames_stopping_2s_is_a_hardware_timeout_in_the_adapter(episode):
     e = episode()
     e.wc.reset()
     e.cell.twin_camera.stop_frames(2.0)  # controller seconds; the adapter waits 1 s
     with pytest.raises(HardwareTimeout, match="no frame"):
-        e.wc.observe()
-    deadline = time.monotonic() + 2.0
-    while e.cell.twin_camera.stopped:
-        assert time.monotonic() < deadline
-        time.sleep(0.02)
+        e.cell.camera.read()
+
+
+def test_camera_frames_stopping_2s_after_an_action_fault_it_and_the_next_run_goes_on(episode):
+    e = episode()
+    connects = count_camera_connects(e)
+    e.after_action.append(lambda: e.cell.twin_camera.stop_frames(2.0))  # the adapter waits 1 s
+    rows = e.run("grasp")
+    assert_one_row_per_action(rows, e.executed)
+    assert len(rows) == 1 and rows[0]["reset"] == "fault"
+    fault = rows[0]["fault"]
+    assert fault.startswith("HardwareTimeout") and "no frame within" in fault
+    assert connects[0] >= 1  # the camera was restarted
+    assert_stopped_in_the_safe_box(e.cell)
     assert_the_next_run_goes_on(e)
+
+
+def test_camera_frames_stopping_2s_right_after_a_reset_restart_the_camera_and_fault_nothing(
+        episode):
+    e = episode()
+    connects = count_camera_connects(e)
+    e.wc.reset()
+    e.cell.twin_camera.stop_frames(2.0)
+    hm = e.wc.observe()  # no action to fault: the camera is restarted, the run can start
+    assert connects[0] >= 1 and np.asarray(hm.height).shape == e.wc.view.shape
+    assert e.wc.needs_reset() is None
+    assert_the_next_run_goes_on(e)
+
+
+# -- the training loop ---------------------------------------------------------------------------
+
+def inject_camera_stop(e: Episode) -> None:
+    e.after_action.append(lambda: e.cell.twin_camera.stop_frames(2.0))
+
+
+def inject_rtde_drop(e: Episode) -> None:
+    e.before_action.append(lambda: e.cell.controller.fault_during_motion("drop", after=0.3))
+
+
+def inject_refused_program(e: Episode) -> None:
+    e.before_action.append(lambda: e.cell.controller.refuse_programs(1, "test refusal"))
+
+
+@pytest.mark.parametrize("inject, reason, stored", [
+    (inject_camera_stop, "HardwareTimeout: RealSense: no frame within", False),
+    (inject_rtde_drop, "ConnectionLost", True),
+    (inject_refused_program, "HardwareTimeout", True),
+])
+def test_a_fault_in_training_logs_one_row_per_iteration_and_no_doubled_transition(
+        episode, tmp_path, inject, reason, stored):
+    from pushgrasp.learning.config import (
+        AgentConfig,
+        LearningConfig,
+        ModelConfig,
+        ReplayConfig,
+        TrainerConfig,
+    )
+    from pushgrasp.learning.replay import PRIMITIVE_NAMES
+    from pushgrasp.learning.trainer import Trainer
+
+    e = episode()
+    model = ModelConfig(name="tiny", trunk="light", trunk_scale=0.5, trunk_stride=4,
+                        light_channels=[8, 8], head_channels=8, device="cpu", precision="fp32")
+    cfg = LearningConfig(model=model, agent=AgentConfig(target_sync_every=4),
+                         replay=ReplayConfig(capacity=16, batch_size=1),
+                         trainer=TrainerConfig(iterations=3, run_dir=str(tmp_path), seed=0,
+                                               n_objects=1))
+    trainer = Trainer(cfg, e.wc)
+    rows = [trainer.step()]
+    inject(e)  # the second action faults
+    rows += [trainer.step(), trainer.step()]
+    trainer.close()
+    assert [r["iteration"] for r in rows] == [0, 1, 2]
+    assert [r["iteration"] for r in trainer.log.rows()] == [0, 1, 2]  # one log row each
+    assert [(r["primitive"], r["row"], r["col"]) for r in rows] == \
+        [(a.primitive, a.row, a.col) for a in e.executed]
+    faulted = rows[1]
+    assert faulted["fault"].startswith(reason) and faulted["reset_reason"] == "fault"
+    assert rows[0]["fault"] is None and rows[2]["fault"] is None  # training went on
+    assert rows[2]["loss"] is not None
+    assert (faulted["loss"] is not None) == stored
+    # each stored transition once: the one whose next state was not observed is not stored
+    assert len(trainer.replay) == (3 if stored else 2)
+    kept = trainer.replay.get(np.arange(len(trainer.replay)))
+    replayed = zip(kept.primitive, kept.row, kept.col, strict=True)
+    assert [(PRIMITIVE_NAMES[int(p)], int(r), int(c)) for p, r, c in replayed] == \
+        [(r["primitive"], r["row"], r["col"]) for r in rows if r["loss"] is not None]
+    assert_stopped_in_the_safe_box(e.cell)

@@ -581,3 +581,71 @@ def test_action_listeners_hear_each_action_before_and_after():
     cell.execute(Action("push", 0, 5, 5, 1.0), h)
     assert heard == [("grasp", 0, 2, None), ("grasp", 1, 1, 1),
                      ("push", 1, 1, None), ("push", 2, 1, 0)]
+
+
+class StallingCamera(FakeDevice):
+    """A camera whose next ``fails`` reads raise ``HardwareTimeout`` (a stopped stream)."""
+
+    def __init__(self, fails=0):
+        super().__init__()
+        self.fails = fails
+
+    def read(self):
+        self.calls.append("read")
+        if self.fails > 0:
+            self.fails -= 1
+            raise HardwareTimeout("no frame within 1000 ms")
+        return "frame"
+
+
+def test_a_camera_error_after_an_action_faults_it_once_recovers_and_restarts_the_camera():
+    scene = FakeScene()
+    cell, _ = make_cell(scene=scene)
+    cell.camera = StallingCamera()
+    cell.reset(3)
+    out = cell.execute(Action("push", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    assert out.fault is None and not out.unobserved
+    cell.camera.fails = 2  # the read after the action and the first restart's read fail
+    cell.observe()
+    assert out.fault == "HardwareTimeout: no frame within 1000 ms" and out.unobserved
+    assert cell.needs_reset() == RESET_FAULT and scene.calls.count("recover") == 1
+    assert cell.camera.calls == ["read", "disconnect", "connect", "read",
+                                 "disconnect", "connect", "read"]
+    cell.camera.fails = 1
+    cell.observe()  # the action is faulted once: a later error has no action left to fault
+    assert scene.calls.count("recover") == 1
+    # an action already faulted keeps its own reason
+    cell.reset()
+    cell._grasp_fn = lambda *a: (_ for _ in ()).throw(HardwareTimeout("arm did not settle"))
+    out = cell.execute(Action("grasp", 0, 5, 5, 1.0), hm(np.zeros((224, 224), np.float32)))
+    cell.camera.fails = 1
+    cell.observe()
+    assert out.fault == "HardwareTimeout: arm did not settle" and out.unobserved
+
+
+def test_a_camera_error_right_after_a_reset_only_restarts_the_camera():
+    scene = FakeScene()
+    cell, _ = make_cell(scene=scene)
+    cell.camera = StallingCamera(fails=1)
+    cell.reset(3)
+    cell.observe()
+    assert cell.needs_reset() is None and "recover" not in scene.calls
+    assert cell.camera.calls == ["read", "disconnect", "connect", "read"]
+
+
+def test_a_camera_that_stays_dark_is_raised_in_simulation_and_asks_the_operator_on_a_robot():
+    cell, _ = make_cell(scene=FakeScene())
+    cell.camera = StallingCamera(fails=99)
+    with pytest.raises(HardwareTimeout, match="no frame"):
+        cell.observe()
+    assert cell.camera.calls.count("connect") == 3  # CAMERA_RESTARTS
+    robot, _ = make_cell()  # the real robot without an operator: raised as well
+    robot.camera = StallingCamera(fails=99)
+    with pytest.raises(HardwareTimeout):
+        robot.observe()
+    asked = []
+    robot._manual_reset = asked.append
+    robot.camera.fails = 4  # the first read and 3 restarts fail; after the operator: a frame
+    robot.observe()
+    assert len(asked) == 1 and "camera gives no frame" in asked[0] and "HardwareTimeout" in asked[0]
+    assert robot.camera.calls.count("connect") == 3 + 4
