@@ -26,6 +26,7 @@ import pushgrasp.envs  # noqa: F401  (registers pushgrasp/PushGrasp-v0)
 from pushgrasp.apps.eval import merged_model_config, with_shipped_policy
 from pushgrasp.apps.policy import greedy_policy
 from pushgrasp.learning.metrics import Step, scenario_metrics, summarize_run
+from pushgrasp.learning.selection import selection_rules
 from pushgrasp.workcell import PRIMITIVES, view_geometry
 
 
@@ -43,7 +44,8 @@ def evaluate(scenario: str = "challenging/00", runs: int = 3, seed: int = 0,
         cell = env.unwrapped.workcell
         policy = greedy_policy(merged_model_config(with_shipped_policy(env.unwrapped.cfg)))
         policy.agent.set_view(*view_geometry(cell))  # the heightmaps' extent
-        policy.agent.landing_check = cell.landing_check  # primitives.grasp_landing
+        agent = policy.agent  # its selection rules, built by the one factory as eval builds them
+        agent.set_rules(selection_rules(agent.cfg, agent.model_cfg.num_rotations, cell))
         return [_run(env, policy, seed, k) for k in range(runs)]
     finally:
         env.close()

@@ -35,7 +35,8 @@ def load_example():
 def test_example_gives_the_episodes_of_pushgrasp_eval(tmp_path):
     runs, max_actions, seed = 2, 3, 0
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        cfg = compose("eval", overrides=["scenarios=[challenging/00]", f"runs={runs}",
+        cfg = compose("eval", overrides=["preset=paper", "scenarios=[challenging/00]",
+                                         f"runs={runs}",
                                          f"max_actions={max_actions}", f"seed={seed}",
                                          "qmap_pngs=0", "progress=false",
                                          f"output_dir={tmp_path}"])

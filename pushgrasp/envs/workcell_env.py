@@ -30,7 +30,10 @@ Keyword arguments: ``scenario`` (an option of the ``scenario`` group: ``train``,
 ``challenging/00``, ``novel/01``, ``packed/02`` ...; or a test-case file), ``robot`` (a simulated
 backend of the ``robot`` group: ``sim``, and ``twin`` where installed), ``n_objects`` (random
 scenarios), ``max_actions``, ``max_failures`` (None: no failure-streak rule), ``overrides`` (any
-other ``pushgrasp-eval`` config keys, e.g. ``["primitives=landing", "seed=3"]``).
+other ``pushgrasp-eval`` config keys, e.g. ``["primitives=landing", "seed=3"]``), ``preset``
+(``paper``, the default: the paper's primitives and view, as an environment for other agents
+should be; ``recommended``: ``pushgrasp-eval``'s default, whose 12-pixel view margin makes the
+heightmaps 248 x 248).
 
 **Vector envs**: ``gymnasium.make_vec(ENV_ID, num_envs=N, vectorization_mode="async")`` forks
 its workers; the environment renders nothing until its first ``reset``, so a fresh process forks
@@ -91,6 +94,17 @@ def scenario_overrides(scenario: str) -> list[str]:
                      f"nor a test-case file")
 
 
+def preset_override(preset: str) -> str:
+    """``preset=<name>``: ``paper`` (the default: the paper's primitives and 224 x 224 view) or
+    ``recommended`` (``pushgrasp-eval``'s default: its primitives and view margin)."""
+    from pushgrasp.apps.cli import group_options
+
+    presets = group_options("preset")
+    if preset not in presets:
+        raise ValueError(f"unknown preset {preset!r}: choose one of {', '.join(presets)}")
+    return f"preset={preset}"
+
+
 def robot_override(robot: str) -> str:
     """``robot=<backend>`` for a simulated backend of the ``robot`` group."""
     from pushgrasp.apps.cli import group_options
@@ -118,7 +132,8 @@ class PushGraspEnv(gym.Env):
 
     def __init__(self, scenario: str = "train", robot: str = "sim", n_objects: int | None = None,
                  max_actions: int = 100, max_failures: int | None = 10,
-                 render_mode: str | None = None, overrides: Sequence[str] = ()) -> None:
+                 render_mode: str | None = None, preset: str = "paper",
+                 overrides: Sequence[str] = ()) -> None:
         from pushgrasp.apps.build import build_workcell, build_world
         from pushgrasp.apps.config import ScenarioKind, to_objects
 
@@ -129,7 +144,8 @@ class PushGraspEnv(gym.Env):
         self.max_actions = _whole("max_actions", max_actions, 1)
         self.max_failures = None if max_failures is None else _whole("max_failures",
                                                                      max_failures, 0)
-        given = [robot_override(str(robot)), *scenario_overrides(str(scenario))]
+        given = [preset_override(str(preset)), robot_override(str(robot)),
+                 *scenario_overrides(str(scenario))]
         if n_objects is not None:
             given.append(f"scenario.n_objects={_whole('n_objects', n_objects, 1)}")
         self.cfg = compose_eval_config([*given, *overrides])
