@@ -149,7 +149,7 @@ def test_flat_action_is_the_q_map_order(env):
 def test_bad_input_gets_one_line(env):
     with pytest.raises(ValueError, match=r"unknown scenario 'nowhere'.*random26"):
         gym.make(ENV_ID, scenario="nowhere")
-    with pytest.raises(ValueError, match=r"unknown preset 'best': choose one of paper"):
+    with pytest.raises(ValueError, match=r"unknown preset 'best': choose one of .*paper"):
         gym.make(ENV_ID, preset="best")
     with pytest.raises(ValueError, match=r"unknown robot backend 'ufo': choose one of .*sim"):
         gym.make(ENV_ID, robot="ufo")
