@@ -177,3 +177,21 @@ def test_without_gymnasium_the_import_says_how_to_install(monkeypatch):
     with pytest.raises(ImportError, match=r"^pushgrasp.envs needs Gymnasium .* "
                                           r"pip install 'pushgrasp\[gym\]'$"):
         import pushgrasp.envs  # noqa: F401
+
+
+def test_the_twin_backend_steps_through_the_real_adapters():
+    """``robot="twin"``: the same environment over the real RTDE/URScript/RealSense adapters
+    against the MuJoCo cell; a grasp at the highest pixel runs and reports its outcome."""
+    pytest.importorskip("pyrealsense2")
+    twin = gym.make(ENV_ID, scenario="challenging/00", robot="twin",
+                    overrides=["robot.time_scale=4", "robot.confirm_unlock=true"])
+    try:
+        obs, info = twin.reset(seed=0)
+        assert obs["height"].shape == (224, 224) and obs["height"].max() > 0.02
+        r, c = np.unravel_index(np.argmax(obs["height"]), obs["height"].shape)
+        obs, reward, terminated, truncated, info = twin.step(np.array([1, 0, r, c]))
+        assert reward == (1.0 if info["grasp_success"] else 0.0)
+        assert {"grasp_success", "change_detected", "objects_left", "fault"} <= set(info)
+        assert twin.observation_space.contains(obs)
+    finally:
+        twin.close()

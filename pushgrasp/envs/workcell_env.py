@@ -255,6 +255,10 @@ class PushGraspEnv(gym.Env):
         if cell is not None:
             cell.disconnect()
             self._cell = None
+        world = getattr(self, "_world", None)
+        if world is not None and hasattr(world, "close"):
+            world.close()  # robot=twin: stop the controller's threads and free its ports
+        self._world = None
 
     # -- actions and observations --------------------------------------------------------
     def action(self, action: Any) -> Action:
