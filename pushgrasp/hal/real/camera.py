@@ -178,24 +178,27 @@ class RealSenseCamera(Camera):
                                "connect() first")
         return self._intrinsics
 
-    def _load_pose(self) -> None:
+    def _load_pose(self) -> np.ndarray:
         if self._T is None:
             self._T, self.depth_correction = load_camera_pose(self.cfg.pose_file)
+        return self._T
 
     @property
     def pose(self) -> np.ndarray:
-        self._load_pose()
-        return self._T.copy()
+        return self._load_pose().copy()
 
-    def _wait(self):
+    def _wait(self) -> object:
+        wait = self._wait_for_frames
+        if wait is None:
+            raise NotConnected("RealSenseCamera is not connected; call connect() first")
         try:
-            return self._wait_for_frames(int(self.cfg.timeout_ms))
+            return wait(int(self.cfg.timeout_ms))
         except RuntimeError as exc:
             raise HardwareTimeout(f"RealSense: no frame within {self.cfg.timeout_ms} ms ({exc})"
                                   "; check the USB connection") from None
 
     def read(self) -> RGBDFrame:
-        if not self.is_connected:
+        if not self.is_connected or self._align is None:
             raise NotConnected("RealSenseCamera is not connected; call connect() first")
         frames = self._align.process(self._wait())
         depth, color = frames.get_depth_frame(), frames.get_color_frame()
@@ -209,7 +212,7 @@ class RealSenseCamera(Camera):
                                 f"{depth_px.shape} (aligned depth) do not match the colour "
                                 f"intrinsics {K.width}x{K.height}")
         return frames_to_rgbd(
-            color_px, depth_px, self.depth_scale * self.depth_correction, K, self._T,
+            color_px, depth_px, self.depth_scale * self.depth_correction, K, self._load_pose(),
             timestamp=float(color.get_timestamp()) / 1000.0,
             max_depth=self.cfg.max_depth,
             meta={"serial": self.serial, "frame_number": int(color.get_frame_number()),

@@ -128,6 +128,10 @@ class DashboardClient:
     # -- one command ----------------------------------------------------------------------------
 
     def _read_line(self) -> str:
+        sock = self._sock
+        if sock is None:
+            raise NotConnected(f"dashboard client for {self.host}:{self.port} is not connected; "
+                               "call connect() first")
         deadline = time.monotonic() + self.timeout
         while b"\n" not in self._buffer:
             remaining = deadline - time.monotonic()
@@ -137,9 +141,9 @@ class DashboardClient:
             if len(self._buffer) > MAX_LINE:
                 raise DashboardError(f"dashboard: reply longer than {MAX_LINE} bytes without a "
                                      "newline: not a dashboard server")
-            self._sock.settimeout(remaining)
+            sock.settimeout(remaining)
             try:
-                data = self._sock.recv(4096)
+                data = sock.recv(4096)
             except TimeoutError:
                 continue
             except OSError as exc:

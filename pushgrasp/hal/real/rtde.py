@@ -37,12 +37,15 @@ import struct
 import threading
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from pushgrasp.hal.interfaces import HardwareError, HardwareTimeout, NotConnected
+
+# one recipe field's value: a scalar (DOUBLE, INT32, UINT8, BOOL, ...) or a VECTOR6D/3D/6INT32 array
+FieldValue = bool | int | float | np.ndarray
 
 log = logging.getLogger(__name__)
 
@@ -362,7 +365,7 @@ class Recipe:
         """Payload bytes of one data package (recipe id byte included)."""
         return 1 + self._struct.size
 
-    def decode(self, payload: bytes) -> dict[str, object]:
+    def decode(self, payload: bytes) -> dict[str, FieldValue]:
         """Field values of a ``U`` payload (recipe id byte first); vectors as numpy arrays."""
         if len(payload) != self.size:
             raise RTDEProtocolError(
@@ -372,7 +375,7 @@ class Recipe:
         if payload[0] != self.id:
             raise RTDEProtocolError(f"data package for recipe {payload[0]}, expected {self.id}")
         flat = self._struct.unpack_from(payload, 1)
-        values: dict[str, object] = {}
+        values: dict[str, FieldValue] = {}
         i = 0
         for name, type_name in zip(self.names, self.types, strict=True):
             if type_name in VECTOR_TYPES:
@@ -385,7 +388,7 @@ class Recipe:
                 i += 1
         return values
 
-    def encode(self, values: dict[str, object]) -> bytes:
+    def encode(self, values: Mapping[str, FieldValue]) -> bytes:
         """``U`` payload for ``values`` (every recipe field required)."""
         missing = [n for n in self.names if n not in values]
         if missing:
@@ -481,7 +484,7 @@ class State:
     connection (1 for the first).
     """
 
-    values: dict[str, object]
+    values: dict[str, FieldValue]
     timestamp: float
     received_at: float
     seq: int
@@ -578,8 +581,8 @@ class RTDEClient:
         self._latest, self._seq, self._output, self._inputs = None, 0, None, {}
         self._replies = queue.Queue()
         self._stop.clear()
-        self._thread = threading.Thread(target=self._receive_loop, name="rtde-receiver",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._receive_loop, args=(sock,),
+                                        name="rtde-receiver", daemon=True)
         self._thread.start()
         try:
             if not self.request_protocol_version(PROTOCOL_VERSION):
@@ -612,9 +615,8 @@ class RTDEClient:
 
     # -- receiving -----------------------------------------------------------------------
 
-    def _receive_loop(self) -> None:
+    def _receive_loop(self, sock: socket.socket) -> None:
         reader = PacketReader()
-        sock = self._sock
         try:
             while not self._stop.is_set():
                 try:
@@ -774,7 +776,7 @@ class RTDEClient:
         if not reply[0]:
             raise HardwareError(f"controller at {self.host} refused to pause the RTDE stream")
 
-    def send(self, recipe: Recipe, values: dict[str, object]) -> None:
+    def send(self, recipe: Recipe, values: Mapping[str, FieldValue]) -> None:
         """Send one input data package."""
         if recipe.id not in self._inputs:
             raise HardwareError(f"recipe {recipe.id} is not an input recipe of this connection")
