@@ -131,6 +131,16 @@ class JointTrajectory(Protocol):
         ...
 
 
+@runtime_checkable
+class SampledTrajectory(JointTrajectory, Protocol):
+    """A ``JointTrajectory`` that also samples itself on a grid in one vectorised call
+    (``kinematics.trajectory.Trajectory``)."""
+
+    def sample(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(t (K,), q (K, 6), qd (K, 6), qdd (K, 6))`` every ``dt`` s, both ends included."""
+        ...
+
+
 @dataclass(frozen=True)
 class MotionEvent:
     """A device command that ended, as a simulated cell reports it to its motion listeners:

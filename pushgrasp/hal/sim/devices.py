@@ -41,6 +41,7 @@ from pushgrasp.hal.interfaces import (
     NotConnected,
     OutOfWorkspace,
     RGBDFrame,
+    SampledTrajectory,
 )
 from pushgrasp.hal.sim.model import ARM_JOINTS, CAMERA_NAME
 from pushgrasp.hal.sim.physics import SimPhysics
@@ -101,9 +102,8 @@ class _SimDevice:
 def _samples(trajectory: JointTrajectory, duration: float, dt: float, n: int
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(q, qd, qdd) at t_k = min(k dt, duration), k = 0..n, each (n + 1, 6)."""
-    sample = getattr(trajectory, "sample", None)
-    if callable(sample):  # kinematics.trajectory.Trajectory: vectorised, same grid
-        t, q, qd, qdd = sample(dt)
+    if isinstance(trajectory, SampledTrajectory):  # vectorised, same grid
+        t, q, qd, qdd = trajectory.sample(dt)
         if len(t) == n + 1 and np.shape(q) == (n + 1, 6):
             return np.asarray(q, float), np.asarray(qd, float), np.asarray(qdd, float)
     out = np.empty((3, n + 1, 6))

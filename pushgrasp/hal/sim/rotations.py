@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 
-def euler_to_matrix(euler: Sequence[float]) -> np.ndarray:
+def euler_to_matrix(euler: Sequence[float] | np.ndarray) -> np.ndarray:
     """R = Rz(rz) @ Ry(ry) @ Rx(rx) for ``euler = (rx, ry, rz)`` in radians."""
     rx, ry, rz = (float(a) for a in euler)
     cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),

@@ -127,11 +127,11 @@ class Scene:
         rng = self._world.rng if rng is None else rng
         specs = list(sampler.draw(rng, self._world.workspace))
         if not sampler.dropped:
-            self._build(specs, drop=False, rng=rng, check=sampler.checked)
+            self._build(specs, check=sampler.checked)
             self._last = (sampler, rng)
             return
         for attempt in range(1, DROP_ATTEMPTS + 1):
-            self._build(specs, drop=True, rng=rng)
+            self._build(specs, drop_rng=rng)
             if self.settle_fault is None:
                 break
             # blocks landing on the pile can overlap past fault_penetration for a step: the
@@ -151,15 +151,17 @@ class Scene:
         e.g. ``case.txt:7``); a settle that does not come to rest within
         ``scene.settle_max_time`` raises it too (naming the objects still moving)."""
         case = TestCase(tuple(specs))
-        self._build(case.draw(), drop=False, settle=settle, check=True)
+        self._build(case.draw(), settle=settle, check=True)
         self._last = (case, None)
 
-    def _build(self, specs: list, drop: bool, settle: bool = True,
-               rng: np.random.Generator | None = None, check: bool = False) -> None:
+    def _build(self, specs: list, settle: bool = True,
+               drop_rng: np.random.Generator | None = None, check: bool = False) -> None:
+        """Compile ``specs`` into the world; with ``drop_rng``, drop them from above at places
+        drawn from it, else place them at their specs' poses."""
         w = self._world
         spec = w.base_spec.copy()
         poses = [_spec_matrix(s) for s in specs]
-        if drop:
+        if drop_rng is not None:
             for T in poses:
                 T[2, 3] = 1.0  # replaced by _stack_drop_heights
         names = []
@@ -190,8 +192,8 @@ class Scene:
             self.objects.append(SceneObject(name, s, b, int(m.jnt_qposadr[jnt]),
                                             int(m.jnt_dofadr[jnt]), radius))
         w.reset_robot()
-        if drop:
-            self._stack_drop_heights(rng)
+        if drop_rng is not None:
+            self._stack_drop_heights(drop_rng)
         mujoco.mj_forward(m, d)
         self.last_fault = None
         if check:
@@ -200,8 +202,8 @@ class Scene:
             self.settled = self.settle()
             if check and not self.settled:
                 self._raise_unsettled()
-            if drop:
-                self._redrop_outside(rng)
+            if drop_rng is not None:
+                self._redrop_outside(drop_rng)
             if not self.settled:
                 log.warning("scene: the objects did not come to rest within %.1f s of settling",
                             w.cfg.scene.settle_max_time)
@@ -330,6 +332,7 @@ class Scene:
                         floor = max(floor, hi_j[2])
                 if best is None or floor < best[0] - 1e-12:
                     best = (floor, c)
+            assert best is not None  # candidates always holds the (clipped) centre
             floor, c = best
             shift = np.array([c[0] - centre[0], c[1] - centre[1],
                               floor + s.drop_clearance - lo0[2]])

@@ -42,15 +42,15 @@ import mujoco
 import numpy as np
 
 
-def _axis_quat(axis: str, angle: float = math.pi / 2) -> list[float]:
+def _axis_quat(axis: str, angle: float = math.pi / 2) -> tuple[float, float, float, float]:
     """Quaternion turning a geom's local z axis onto ``axis`` ('x' or 'y'), or about z."""
     h = 0.5 * angle
     if axis == "x":  # rotate about y by +90 deg: local z -> +x
-        return [math.cos(h), 0.0, math.sin(h), 0.0]
+        return (math.cos(h), 0.0, math.sin(h), 0.0)
     if axis == "y":  # rotate about x by -90 deg: local z -> +y
-        return [math.cos(h), -math.sin(h), 0.0, 0.0]
+        return (math.cos(h), -math.sin(h), 0.0, 0.0)
     if axis == "z":  # yaw by ``angle``
-        return [math.cos(h), 0.0, 0.0, math.sin(h)]
+        return (math.cos(h), 0.0, 0.0, math.sin(h))
     raise ValueError(axis)
 
 
@@ -140,7 +140,7 @@ def _cup_parts(radius: float, height: float, wall: float = 0.006, base: float = 
         a = 2 * math.pi * k / n
         r = radius - 0.5 * wall
         parts.append(Part("box", (0.5 * wall, chord_half, stave_h),
-                          (r * math.cos(a), r * math.sin(a), zc), tuple(_axis_quat("z", a))))
+                          (r * math.cos(a), r * math.sin(a), zc), _axis_quat("z", a)))
     return parts
 
 
@@ -175,7 +175,7 @@ def _banana_parts() -> list[Part]:
         q = np.zeros(4)
         mujoco.mju_mulQuat(q, q_yaw, q_x)
         parts.append(Part("capsule", (r, max(seg_half - 0.3 * r, 0.004)), (x, y, r - zmax),
-                          tuple(q)))
+                          (float(q[0]), float(q[1]), float(q[2]), float(q[3]))))
     return _centre(parts)
 
 
@@ -234,7 +234,8 @@ class ShapeInfo:
     @property
     def size(self) -> tuple[float, float, float]:
         """Full bounding-box size (m) at identity orientation."""
-        return tuple(2.0 * h for h in self.half_extents)
+        hx, hy, hz = self.half_extents
+        return (2.0 * hx, 2.0 * hy, 2.0 * hz)
 
     @property
     def bounding_radius(self) -> float:
@@ -252,8 +253,9 @@ def _shape(name, category, parts, mass, friction, *, condim=4, rolling=0.0, vpg=
     lo, hi = _parts_bounds(parts)
     if not np.allclose(lo, -hi, atol=1e-9):
         raise AssertionError(f"shape {name} is not centred: {lo} {hi}")
-    return ShapeInfo(name, category, tuple(float(h) for h in hi), mass, friction, parts, condim,
-                     rolling, vpg, desc, upright)
+    half_extents = (float(hi[0]), float(hi[1]), float(hi[2]))
+    return ShapeInfo(name, category, half_extents, mass, friction, parts, condim, rolling, vpg,
+                     desc, upright)
 
 
 def _half_cylinder_polygon(r: float, n: int = 10) -> list[tuple[float, float]]:
@@ -348,9 +350,9 @@ def _build_library() -> dict[str, ShapeInfo]:
 
     # Bottle lying along x: 12 cm body d 6.4 cm, shoulder, neck and cap; 19 cm long.
     rb = 0.032
-    novel("bottle", [Part("cylinder", (rb, 0.06), (0.0, 0.0, 0.0), tuple(_axis_quat("x"))),
-                     Part("cylinder", (0.022, 0.012), (0.072, 0.0, 0.0), tuple(_axis_quat("x"))),
-                     Part("cylinder", (0.013, 0.021), (0.105, 0.0, 0.0), tuple(_axis_quat("x")))],
+    novel("bottle", [Part("cylinder", (rb, 0.06), (0.0, 0.0, 0.0), _axis_quat("x")),
+                     Part("cylinder", (0.022, 0.012), (0.072, 0.0, 0.0), _axis_quat("x")),
+                     Part("cylinder", (0.013, 0.021), (0.105, 0.0, 0.0), _axis_quat("x"))],
           0.12, 0.45, "plastic bottle lying on its side, 19 cm long, d 6.4 cm",
           condim=6, rolling=0.003)
     # Cups keep condim 4: their octagonal walls do not roll, and rolling friction on the flat
@@ -362,22 +364,22 @@ def _build_library() -> dict[str, ShapeInfo]:
           condim=6, rolling=0.003)
     # Screwdriver along x: handle d 2.8 x 10 cm, shaft d 0.7 x 10 cm, both on one axis.
     novel("screwdriver", [Part("cylinder", (0.014, 0.05), (-0.05, 0.0, 0.0),
-                               tuple(_axis_quat("x"))),
+                               _axis_quat("x")),
                           Part("capsule", (0.0035, 0.0465), (0.05, 0.0, 0.0),
-                               tuple(_axis_quat("x")))],
+                               _axis_quat("x"))],
           0.07, 0.5, "screwdriver, 20 cm, handle d 2.8 cm", condim=6, rolling=0.003)
     # Scissors along x: two crossed blades and two solid finger rings (1.2 cm thick).
     blade = 0.045
     yaw = math.radians(7.0)
     novel("scissors", [Part("box", (blade, 0.006, 0.004), (0.03, 0.0, -0.002),
-                            tuple(_axis_quat("z", yaw))),
+                            _axis_quat("z", yaw)),
                        Part("box", (blade, 0.006, 0.004), (0.03, 0.0, -0.002),
-                            tuple(_axis_quat("z", -yaw))),
+                            _axis_quat("z", -yaw)),
                        Part("cylinder", (0.019, 0.006), (-0.035, 0.021, 0.0)),
                        Part("cylinder", (0.019, 0.006), (-0.035, -0.021, 0.0))],
           0.08, 0.5, "scissors, 17 cm, finger rings 1.2 cm thick")
     # Fork along x: 1 cm-thick handle, a neck and three tines.
-    tine = [Part("capsule", (0.0028, 0.016), (0.092, dy, -0.0022), tuple(_axis_quat("x")))
+    tine = [Part("capsule", (0.0028, 0.016), (0.092, dy, -0.0022), _axis_quat("x"))
             for dy in (-0.009, 0.0, 0.009)]
     novel("fork", [Part("box", (0.055, 0.008, 0.005), (0.0, 0.0, 0.0)),
                    Part("box", (0.012, 0.012, 0.003), (0.066, 0.0, -0.002))] + tine,
@@ -401,19 +403,19 @@ def _build_library() -> dict[str, ShapeInfo]:
     heldout("bowl", _cup_parts(0.05, 0.05), 0.1, 0.5, "straight-walled bowl d 10 x 5 cm, upright")
     heldout("tape_roll", _cup_parts(0.045, 0.05, wall=0.01, base=0.0, n=6), 0.1, 0.6,
             "roll of tape: a hexagonal ring d 9 x 5 cm, 1 cm wall, no base")
-    heldout("can", [Part("cylinder", (0.033, 0.05), (0.0, 0.0, 0.0), tuple(_axis_quat("x")))],
+    heldout("can", [Part("cylinder", (0.033, 0.05), (0.0, 0.0, 0.0), _axis_quat("x"))],
             0.15, 0.4, "tin can lying on its side, d 6.6 x 10 cm, axis along x",
             condim=6, rolling=0.003)
-    heldout("marker", [Part("capsule", (0.009, 0.055), (0.0, 0.0, 0.0), tuple(_axis_quat("x")))],
+    heldout("marker", [Part("capsule", (0.009, 0.055), (0.0, 0.0, 0.0), _axis_quat("x"))],
             0.02, 0.45, "marker pen lying on its side, d 1.8 x 12.8 cm, axis along x",
             condim=6, rolling=0.003)
     heldout("spoon", [Part("box", (0.055, 0.006, 0.003), (0.0, 0.0, -0.001)),
                       Part("cylinder", (0.02, 0.004), (0.07, 0.0, 0.0))],
             0.03, 0.4, "steel spoon, 14.5 cm, a flat 4 cm bowl, 8 mm thick")
     heldout("pliers", [Part("box", (0.045, 0.007, 0.005), (-0.025, 0.012, -0.002),
-                            tuple(_axis_quat("z", math.radians(-8.0)))),
+                            _axis_quat("z", math.radians(-8.0))),
                        Part("box", (0.045, 0.007, 0.005), (-0.025, -0.012, -0.002),
-                            tuple(_axis_quat("z", math.radians(8.0)))),
+                            _axis_quat("z", math.radians(8.0))),
                        Part("box", (0.025, 0.012, 0.007), (0.045, 0.0, 0.0))],
             0.2, 0.35, "steel pliers, 14 cm, handles apart, 1.4 cm thick")
     heldout("soap_box", [Part("box", (0.045, 0.03, 0.0175))], 0.1, 0.5,
