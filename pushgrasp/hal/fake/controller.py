@@ -138,7 +138,7 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
         self.float_registers = np.zeros(48)
         self.int_registers = np.zeros(48, dtype=np.int64)
         self.bool_registers = 0
-        self.input_values: dict[str, object] = {}
+        self.input_values: dict[str, rtde.FieldValue] = {}
         #: ``actual_TCP_force`` is the plant's contact force plus ``force_bias`` (N, the
         #: estimate's offset, removed by ``zero_ftsensor()``).
         self.force_bias = np.zeros(3)
@@ -388,6 +388,9 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
 
     @contact_surface_z.setter
     def contact_surface_z(self, z: float | None) -> None:
+        if not isinstance(self.plant, KinematicPlant):
+            raise TypeError(f"contact_surface_z: a {type(self.plant).__name__} plant has no "
+                            "contact surface to set (only the KinematicPlant models one)")
         self.plant.contact_surface_z = z
 
     @property
@@ -424,8 +427,11 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
             self._phase = min(self._phase + self.speed_scaling, 1.0) if prog is not None else 0.0
             if prog is not None and not self._stall_motion and self._phase >= 1.0 - 1e-9:
                 self._phase -= 1.0
+                runner = prog.runner
+                if runner is None:  # every loaded program gets its runner as it is loaded
+                    raise RuntimeError(f"fake UR controller: program {prog.name} has no runner")
                 try:
-                    next(prog.runner)
+                    next(runner)
                 except StopIteration:
                     if self._program is prog:
                         self._program = None
@@ -476,7 +482,9 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
     def _accept_loop_dashboard(self) -> None:
         self._accept_loop(self._dashboard_server, self._serve_dashboard, "dashboard")
 
-    def _accept_loop(self, server: socket.socket, serve: Callable, kind: str) -> None:
+    def _accept_loop(self, server: socket.socket | None, serve: Callable, kind: str) -> None:
+        if server is None:
+            raise RuntimeError(f"fake UR controller: no {kind} server socket; call start() first")
         while not self._stop.is_set():
             try:
                 sock, _ = server.accept()
@@ -520,7 +528,9 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     ports = STANDARD_PORTS if args.standard_ports else {}
     fake = FakeURController(rate=args.rate, rg2=FakeRG2(object_width=args.object_width),
-                            powered=not args.power_off, **ports)
+                            powered=not args.power_off, rtde_port=ports.get("rtde_port", 0),
+                            script_port=ports.get("script_port", 0),
+                            dashboard_port=ports.get("dashboard_port", 0))
     with fake:
         print(f"fake UR controller: RTDE on 127.0.0.1:{fake.rtde_port}, URScript on "
               f"127.0.0.1:{fake.script_port}, dashboard on 127.0.0.1:{fake.dashboard_port}")

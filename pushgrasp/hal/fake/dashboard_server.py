@@ -31,13 +31,14 @@ from __future__ import annotations
 import logging
 import time
 
+from pushgrasp.hal.fake.state import ControllerState
 from pushgrasp.hal.real import dashboard as db
 from pushgrasp.hal.real import rtde
 
 log = logging.getLogger(__name__)
 
 
-class FakeDashboardServer:
+class FakeDashboardServer(ControllerState):
     """Dashboard server behaviour of the fake controller (a mixin; see module docstring)."""
 
     def _serve_dashboard(self, conn) -> None:

@@ -22,19 +22,27 @@ from collections.abc import Iterator
 import cv2
 import numpy as np
 
-from pushgrasp.hal.fake.script import ALLOWED_BINOPS, Program, ScriptError, ScriptPose, trapezoid
+from pushgrasp.hal.fake.script import (
+    ALLOWED_BINOPS,
+    Program,
+    ScriptError,
+    ScriptPose,
+    call_name,
+    trapezoid,
+)
+from pushgrasp.hal.fake.state import ControllerState
 from pushgrasp.hal.real.urscript import vector_to_pose
 from pushgrasp.kinematics import dh, ik
 
 
-class ScriptInterpreter:
+class ScriptInterpreter(ControllerState):
     """URScript functions acting on the controller's state (a mixin; see module docstring)."""
 
     def _eval(self, node: ast.AST) -> object:
         if isinstance(node, ast.Constant) and isinstance(node.value, (int, float, bool, str)):
             return node.value
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-            v = self._eval(node.operand)
+            v = self._number(node.operand)
             return -v if isinstance(node.op, ast.USub) else v
         if isinstance(node, ast.BinOp) and type(node.op) in ALLOWED_BINOPS:
             return ALLOWED_BINOPS[type(node.op)](self._eval(node.left), self._eval(node.right))
@@ -43,7 +51,7 @@ class ScriptInterpreter:
         if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name) \
                 and node.value.id == "p":
             elts = node.slice.elts if isinstance(node.slice, ast.Tuple) else [node.slice]
-            return ScriptPose(float(self._eval(e)) for e in elts)
+            return ScriptPose(float(self._number(e)) for e in elts)
         if isinstance(node, ast.Name) and node.id == "pi":
             return math.pi
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and not node.keywords:
@@ -53,14 +61,21 @@ class ScriptInterpreter:
                 return list(self.q)
         raise ScriptError(f"unsupported expression {ast.unparse(node)!r}")
 
+    def _number(self, node: ast.AST) -> int | float:
+        """The value of ``node``, which must be a number (a pose entry, a negated operand)."""
+        v = self._eval(node)
+        if not isinstance(v, (int, float)):
+            raise ScriptError(f"expected a number, got {ast.unparse(node)!r}")
+        return v
+
     def _run(self, prog: Program) -> Iterator[None]:
         for stmt in prog.statements:
-            name = stmt.func.id
+            name = call_name(stmt)
             handler = getattr(self, f"_do_{name}", None)
             if handler is None:
                 raise ScriptError(f"unknown function {name}()")
             args = [self._eval(a) for a in stmt.args]
-            kwargs = {k.arg: self._eval(k.value) for k in stmt.keywords}
+            kwargs = {_keyword_name(k): self._eval(k.value) for k in stmt.keywords}
             try:
                 gen = handler(*args, **kwargs)
             except TypeError as exc:
@@ -75,7 +90,7 @@ class ScriptInterpreter:
             raise ScriptError(f"{what} needs 6 finite values, got {value!r}")
         return arr
 
-    def _pose_to_joints(self, value: object) -> np.ndarray:
+    def _pose_to_joints(self, value: ScriptPose) -> np.ndarray:
         T = vector_to_pose(self._joints(value, "pose"))
         try:
             return ik.ik_nearest(T, self.q_cmd)
@@ -217,3 +232,8 @@ class ScriptInterpreter:
                 yield
 
 
+def _keyword_name(keyword: ast.keyword) -> str:
+    """The name of a ``name=value`` argument (URScript has no ``**mapping`` arguments)."""
+    if keyword.arg is None:
+        raise ScriptError(f"unsupported argument {ast.unparse(keyword)!r}")
+    return keyword.arg

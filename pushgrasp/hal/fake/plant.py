@@ -32,45 +32,58 @@ class PlantGripper(Protocol):
     def command(self, width: float, force: float | None = None) -> None:
         """Move the fingers toward ``width`` metres (clipped to the stroke), pressing with
         ``force`` newtons where given (``rg_grip``), else the preset force."""
+        ...
 
     @property
     def width(self) -> float:
         """The opening between the fingers now, metres."""
+        ...
 
     @property
     def moving(self) -> bool:
         """True while the fingers still travel toward their goal."""
+        ...
 
     @property
     def volts(self) -> float:
         """The width as the voltage the RG2 puts on the tool analog input."""
+        ...
 
 
 @runtime_checkable
 class Plant(Protocol):
     """The arm and gripper a fake controller drives (see module docstring)."""
 
-    rg2: PlantGripper
+    @property
+    def rg2(self) -> PlantGripper:
+        """The plant's gripper."""
+        ...
 
     @property
     def q(self) -> np.ndarray:
         """Measured joint positions (6,), rad (``actual_q``)."""
+        ...
 
     @property
     def qd(self) -> np.ndarray:
         """Measured joint velocities (6,), rad/s (``actual_qd``)."""
+        ...
 
     def reset(self, q: np.ndarray) -> None:
         """Put the arm at rest at ``q`` (controller start-up)."""
+        ...
 
     def step(self, dt: float, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> None:
         """Advance ``dt`` seconds of controller time following the commanded sample."""
+        ...
 
     def tcp_pose(self) -> np.ndarray:
         """Measured pose of ``tool0`` in base (4x4)."""
+        ...
 
     def tcp_force(self) -> np.ndarray:
         """Contact force on the tool (3,), newtons in base, before any sensor offset."""
+        ...
 
 
 @dataclass

@@ -17,10 +17,12 @@ from __future__ import annotations
 
 import logging
 import struct
+from collections.abc import Mapping
 
 import numpy as np
 
 from pushgrasp.hal.fake.connections import ClientConnection
+from pushgrasp.hal.fake.state import ControllerState
 from pushgrasp.hal.real import rtde
 from pushgrasp.hal.real.urscript import pose_to_vector
 from pushgrasp.kinematics import dh
@@ -39,7 +41,7 @@ def field_names(payload: bytes) -> list[str]:
     return [] if names == [""] else names
 
 
-class RTDEServer:
+class RTDEServer(ControllerState):
     """RTDE requests and the state fields of the controller (a mixin; see module docstring)."""
 
     def _serve_rtde(self, conn: ClientConnection) -> None:
@@ -130,7 +132,7 @@ class RTDEServer:
             return None
         return None
 
-    def _apply_inputs(self, values: dict[str, object]) -> None:
+    def _apply_inputs(self, values: Mapping[str, rtde.FieldValue]) -> None:
         """Apply one input data package: masked digital outputs (standard, configurable,
         tool), masked analog outputs, the speed slider; registers are kept for reading back."""
         self.input_values.update(values)
@@ -153,7 +155,7 @@ class RTDEServer:
         if int(values.get("speed_slider_mask", 0)) & 1:
             self.speed_scaling = float(np.clip(values.get("speed_slider_fraction", 1.0), 0, 1))
 
-    def _field(self, name: str) -> object:
+    def _field(self, name: str) -> rtde.FieldValue:
         """The value of output field ``name`` now (fields the fake does not model: zero)."""
         if name == "timestamp":
             return self.timestamp

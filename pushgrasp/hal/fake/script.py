@@ -119,6 +119,13 @@ def _parse_statement(line: str, lineno: int) -> ast.Call:
 
 
 
+def call_name(call: ast.Call) -> str:
+    """The function a parsed statement calls (:func:`parse_program` admits plain names only)."""
+    if not isinstance(call.func, ast.Name):
+        raise ScriptError(f"expected a call of a named function, got {ast.unparse(call)!r}")
+    return call.func.id
+
+
 @dataclass
 class Program:
     """A loaded program: its statements and the generator that runs them, one tick a step."""

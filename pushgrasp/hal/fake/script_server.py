@@ -13,13 +13,14 @@ from __future__ import annotations
 import logging
 
 from pushgrasp.hal.fake.connections import ClientConnection
-from pushgrasp.hal.fake.script import Program, ScriptError, parse_program
+from pushgrasp.hal.fake.script import Program, ScriptError, call_name, parse_program
+from pushgrasp.hal.fake.state import ControllerState
 from pushgrasp.hal.real import rtde
 
 log = logging.getLogger(__name__)
 
 
-class ScriptServer:
+class ScriptServer(ControllerState):
     """Receiving, checking and loading URScript programs (a mixin; see module docstring)."""
 
     def _serve_script(self, conn: ClientConnection) -> None:
@@ -72,15 +73,15 @@ class ScriptServer:
                 programs = parse_program(text)
                 for name, statements in programs:  # "compile": every function must exist
                     for stmt in statements:
-                        if not hasattr(self, f"_do_{stmt.func.id}"):
+                        if not hasattr(self, f"_do_{call_name(stmt)}"):
                             raise ScriptError(f"program {name}: unknown function "
-                                              f"{stmt.func.id}()")
+                                              f"{call_name(stmt)}()")
             except ScriptError as exc:
                 self._script_error(str(exc))
                 return
             for name, statements in programs:
                 prog = Program(name, statements, started_at=self.timestamp)
-                prog.moves = any(s.func.id in ("movej", "movel", "servoj") for s in statements)
+                prog.moves = any(call_name(s) in ("movej", "movel", "servoj") for s in statements)
                 prog.runner = self._run(prog)
                 self._program = prog
                 self.programs_started += 1
