@@ -489,7 +489,7 @@ class State:
     received_at: float
     seq: int
 
-    def __getitem__(self, name: str) -> object:
+    def __getitem__(self, name: str) -> FieldValue:
         try:
             return self.values[name]
         except KeyError:
