@@ -261,6 +261,8 @@ def rotation_matrices(angles: torch.Tensor) -> torch.Tensor:
 class PrimitiveQNet(nn.Module):
     """Q-network of one primitive: colour and depth trunks, concatenation, head, resampling."""
 
+    pad: torch.Tensor  # buffer: the background heightmap value the canvas is padded with
+
     def __init__(self, cfg: ModelConfig, heightmap_size: int = 224,
                  pad_color: Sequence[float] = (0.0, 0.0, 0.0), pad_depth: float = 0.0) -> None:
         super().__init__()

@@ -94,8 +94,11 @@ class ReplayBuffer:
 
     def _array(self, name: str, shape: tuple, dtype) -> np.ndarray:
         if self.cfg.storage == "memmap":
-            os.makedirs(self.cfg.memmap_dir, exist_ok=True)
-            path = os.path.join(self.cfg.memmap_dir, f"replay_{name}.u8")
+            folder = self.cfg.memmap_dir
+            if not folder:
+                raise ValueError("replay.storage=memmap needs replay.memmap_dir (a directory path)")
+            os.makedirs(folder, exist_ok=True)
+            path = os.path.join(folder, f"replay_{name}.u8")
             return np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
         return np.zeros(shape, dtype)
 

@@ -50,7 +50,7 @@ class SyntheticWorkcell:
         self.blocks = [Block(float(self.rng.integers(m, self.size - m)),
                              float(self.rng.integers(m, self.size - m)), self.block_half,
                              float(self.rng.uniform(0.02, 0.05)),
-                             tuple(int(v) for v in self.rng.integers(60, 255, size=3)))
+                             _rgb(self.rng.integers(60, 255, size=3)))
                        for _ in range(n)]
         self.out = False
 
@@ -97,3 +97,9 @@ class SyntheticWorkcell:
         if self.out:
             return RESET_OUT
         return RESET_EMPTY if not self.blocks else None
+
+
+def _rgb(values: np.ndarray) -> tuple[int, int, int]:
+    """An (r, g, b) colour from three drawn integers."""
+    r, g, b = (int(v) for v in values)
+    return (r, g, b)
