@@ -22,7 +22,7 @@ import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -34,6 +34,9 @@ from pushgrasp.learning.trainer import take_step
 from pushgrasp.perception.change import ChangeConfig, change_detected
 from pushgrasp.perception.normalize import NormalizationConfig
 from pushgrasp.workcell import view_geometry
+
+if TYPE_CHECKING:  # ray is imported where it is used: this module loads without it
+    from ray import ObjectRef
 
 
 @dataclass
@@ -57,7 +60,8 @@ class Transition:
     next_action: Any = None  # agent.future_value=double: the online argmax at s' (replay keeps it)
 
 
-WeightsBox = list  # [ray.ObjectRef]: a boxed reference is not fetched until the actor asks
+# a boxed reference is not fetched until the actor asks
+WeightsBox = list["ObjectRef"]
 
 
 def net_arrays(net: torch.nn.Module) -> dict[str, np.ndarray]:

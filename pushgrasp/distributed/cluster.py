@@ -35,7 +35,10 @@ def start_local(num_cpus: int | None = None) -> None:
     startup": run again when the machine is less busy."""
     import ray
 
-    ray.init(num_cpus=num_cpus, include_dashboard=False, logging_level="warning")
+    # ray's own default (ray_constants.LOGGER_LEVEL) is a level name, as here; its annotation
+    # says int
+    ray.init(num_cpus=num_cpus, include_dashboard=False,
+             logging_level="warning")  # pyright: ignore[reportArgumentType]
 
 
 def kill_actors(handles: list) -> None:

@@ -39,7 +39,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -54,6 +54,17 @@ from pushgrasp.workcell import WorkcellConfig
 
 APEX_LOG_FIELDS = LOG_FIELDS + ("actor", "weights_version", "updates", "seconds_actor",
                                  "seconds_learner")
+
+
+class _Counts(TypedDict):
+    """Throughput counters since ``t0`` (``time.perf_counter()``): the whole run or a window."""
+
+    t0: float
+    transitions: int
+    updates: int
+    busy: float  # s the learner spent storing and learning
+    per_actor: list[int]  # transitions delivered by each actor slot
+    replaced: int  # actors restarted
 
 
 @dataclass
@@ -139,9 +150,9 @@ class ApeXTrainer(Trainer):
         self._pending: dict[Any, int] = {}
         self._delivered = [0] * n
         self._failed_starts = [0] * n
-        self._stats = {"t0": time.perf_counter(), "transitions": 0, "updates": 0,
-                       "busy": 0.0, "per_actor": [0] * n, "replaced": 0}
-        self._window = dict(self._stats, per_actor=[0] * n)
+        self._stats: _Counts = {"t0": time.perf_counter(), "transitions": 0, "updates": 0,
+                                "busy": 0.0, "per_actor": [0] * n, "replaced": 0}
+        self._window: _Counts = {**self._stats, "per_actor": [0] * n}
         self._last_stats = time.perf_counter()
         self._event("start", actors=n, address=self.ray_cfg.address,
                     resumed_at=self.iteration if cfg.trainer.resume else None)

@@ -68,6 +68,9 @@ from pushgrasp.learning.selection.argmax import best_of
 from pushgrasp.perception.normalize import NormalizationConfig, normalize_color, normalize_depth
 from pushgrasp.workcell import Action
 
+Indices = Sequence[int] | np.ndarray  # one integer per transition of a batch
+Values = Sequence[float] | np.ndarray  # one number per transition of a batch
+
 
 def reward(primitive: str, executed: bool, grasp_success: bool, change_detected: bool,
            cfg: AgentConfig, ablation: AblationConfig, object_lost: bool = False) -> float:
@@ -384,9 +387,9 @@ class Agent:
         nv = np.asarray(next_values, np.float64)
         return r + np.where(np.asarray(done, bool), 0.0, self.cfg.gamma * nv)
 
-    def loss_terms(self, color: np.ndarray, height: np.ndarray, primitive: Sequence[int],
-                   rotation: Sequence[int], row: Sequence[int], col: Sequence[int],
-                   labels: Sequence[float]) -> tuple[torch.Tensor, torch.Tensor]:
+    def loss_terms(self, color: np.ndarray, height: np.ndarray, primitive: Indices,
+                   rotation: Indices, row: Indices, col: Indices,
+                   labels: Values) -> tuple[torch.Tensor, torch.Tensor]:
         """(Huber sum per transition (B,), Q(s, a) at the executed rotation (B,)) on the online net.
 
         ``primitive``: 0 push, 1 grasp. Differentiable: only the executed pixels enter.
@@ -418,9 +421,9 @@ class Agent:
             q_exec = q_exec.index_add(0, dev_sel, q[:m])
         return per, q_exec
 
-    def learn(self, color: np.ndarray, height: np.ndarray, primitive: Sequence[int],
-              rotation: Sequence[int], row: Sequence[int], col: Sequence[int],
-              labels: Sequence[float], weights: Sequence[float] | None = None) -> LearnResult:
+    def learn(self, color: np.ndarray, height: np.ndarray, primitive: Indices,
+              rotation: Indices, row: Indices, col: Indices,
+              labels: Values, weights: Values | None = None) -> LearnResult:
         """One SGD step on a batch of transitions with labels y; syncs the target every C steps."""
         self.online.train()
         per, q = self.loss_terms(color, height, primitive, rotation, row, col, labels)

@@ -214,7 +214,8 @@ class ReplayBuffer:
         w = (live.size * p[idx]) ** -self.cfg.beta
         return idx, w / ((live.size * live.min()) ** -self.cfg.beta)
 
-    def update_priorities(self, indices: np.ndarray | list[int], td_errors: np.ndarray) -> None:
+    def update_priorities(self, indices: np.ndarray | list[int],
+                          td_errors: np.ndarray | list[float]) -> None:
         """Set |TD error| of the given slots (the ranks follow at the next draw)."""
         idx = np.asarray(indices, dtype=np.int64)
         self.td[idx] = np.abs(np.asarray(td_errors, dtype=np.float64))
