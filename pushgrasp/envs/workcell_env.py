@@ -56,7 +56,7 @@ import numpy as np
 from gymnasium import spaces
 from omegaconf import DictConfig
 
-from pushgrasp.workcell import PRIMITIVES, Action
+from pushgrasp.workcell import PRIMITIVES, Action, Workcell
 
 ACTION_FIELDS = ("primitive", "rotation", "row", "col")
 # robot backends that need a person at the cell: no environment resets itself there
@@ -141,7 +141,8 @@ class PushGraspEnv(gym.Env):
                              f"{scenario!r} loads a test case, whose objects are given")
         self.scenario = sc
         self._world = build_world(self.cfg, int(self.cfg.seed))
-        self._cell = build_workcell(self.cfg, sc, int(self.cfg.seed), world=self._world)
+        self._cell: Workcell | None = build_workcell(self.cfg, sc, int(self.cfg.seed),
+                                                     world=self._world)
         self._cell.connect()
         self._base_case = list(self._cell.testcase) if self._cell.testcase is not None else None
         self._change_cfg = to_objects(self.cfg, "perception")["perception"].change
@@ -163,6 +164,11 @@ class PushGraspEnv(gym.Env):
         """The ``pushgrasp.workcell.Workcell`` the environment drives (its landing check, view)."""
         return self._cell
 
+    def _open_cell(self) -> Workcell:
+        if self._cell is None:
+            raise RuntimeError("the environment is closed: make a new one")
+        return self._cell
+
     # -- the Gymnasium API -----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -173,22 +179,23 @@ class PushGraspEnv(gym.Env):
         run = _whole("options['run']", options.pop("run", 0), 0)
         if options:
             raise ValueError(f"reset(options=...) takes only 'run', got {sorted(options)}")
+        cell = self._open_cell()
         if seed is not None:
             rng = np.random.default_rng([int(seed), run])  # pushgrasp-eval's run `run`
         elif not self._scene_seeded:
             rng = np.random.default_rng(int(self.np_random.integers(2**63)))
         else:
-            rng = self._cell.rng  # the next scene of the same generator
+            rng = cell.rng  # the next scene of the same generator
         self._scene_seeded = True
-        start_run(self.cfg, self._cell, self._base_case, rng)
-        left = self._cell.objects_left()
+        start_run(self.cfg, cell, self._base_case, rng)
+        left = cell.objects_left()
         self._n_objects = int(left) if left is not None else int(self.scenario.n_objects)
         if self._n_objects < 1:
             raise RuntimeError("the scenario left no object in the workspace after its reset; "
                                "check the test case (at least one object must lie inside)")
         self._steps, self._done = [], False
-        self._pushed_out = self._cell.objects_pushed_out()
-        self._hm = self._cell.observe()
+        self._pushed_out = cell.objects_pushed_out()
+        self._hm = cell.observe()
         return self._observation(self._hm), {"objects_left": left, "pushed_out":
                                              self._pushed_out}
 
@@ -202,7 +209,7 @@ class PushGraspEnv(gym.Env):
         if self._done:
             raise RuntimeError("the episode has ended: call reset() before step()")
         act = self.action(action)
-        cell, hm = self._cell, self._hm
+        cell, hm = self._open_cell(), self._hm
         out = cell.execute(act, hm)
         hm_next = cell.observe()
         changed = bool(out.grasp_success) or bool(out.executed) and bool(
@@ -231,7 +238,7 @@ class PushGraspEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        return np.asarray(self._cell.camera.read().color)
+        return np.asarray(self._open_cell().camera.read().color)
 
     def close(self) -> None:
         cell = getattr(self, "_cell", None)
@@ -247,7 +254,10 @@ class PushGraspEnv(gym.Env):
         if a.shape != (4,) or a.dtype.kind not in "iuf" or np.any(a != np.round(a)):
             raise ValueError(f"an action is 4 whole numbers {list(ACTION_FIELDS)}, got "
                              f"{action!r}")
-        for name, value, n in zip(ACTION_FIELDS, a, self.action_space.nvec, strict=True):
+        space = self.action_space
+        if not isinstance(space, spaces.MultiDiscrete):
+            raise TypeError(f"the action space must stay MultiDiscrete, got {space}")
+        for name, value, n in zip(ACTION_FIELDS, a, space.nvec, strict=True):
             if not 0 <= value < n:
                 raise ValueError(f"action {name}={int(value)} is outside its range 0..{n - 1}")
         p, r, row, col = (int(v) for v in a)

@@ -28,9 +28,9 @@ class FlatAction(gym.ActionWrapper):
     def action(self, action: Any) -> np.ndarray:
         """The ``MultiDiscrete`` action of flat index ``action``."""
         a = np.asarray(action)
-        if a.shape != () or a.dtype.kind not in "iu" or not 0 <= int(a) < self.action_space.n:
-            raise ValueError(f"a flat action is a whole number in 0..{self.action_space.n - 1}, "
-                             f"got {action!r}")
+        n = int(np.prod(self.nvec))  # the size of the flat Discrete space
+        if a.shape != () or a.dtype.kind not in "iu" or not 0 <= int(a) < n:
+            raise ValueError(f"a flat action is a whole number in 0..{n - 1}, got {action!r}")
         return np.array(np.unravel_index(int(a), self.nvec), dtype=np.int64)
 
     def flat(self, action: Any) -> int:
