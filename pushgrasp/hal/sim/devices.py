@@ -22,7 +22,7 @@ import os
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Generic, Protocol, TypeVar
 
 import mujoco
 import numpy as np
@@ -43,10 +43,34 @@ from pushgrasp.hal.interfaces import (
     RGBDFrame,
     SampledTrajectory,
 )
+from pushgrasp.hal.sim.config import SimConfig
 from pushgrasp.hal.sim.model import ARM_JOINTS, CAMERA_NAME
 from pushgrasp.hal.sim.physics import SimPhysics
 
 T = TypeVar("T")
+
+
+class CameraWorld(Protocol):
+    """What :class:`SimCamera` reads of its world: a ``SimPhysics`` or a copy of its state."""
+
+    @property
+    def cfg(self) -> SimConfig: ...
+
+    @property
+    def model(self) -> mujoco.MjModel: ...
+
+    @property
+    def data(self) -> mujoco.MjData: ...
+
+    @property
+    def camera_id(self) -> int: ...
+
+    def sync(self) -> None:
+        """Bring derived quantities (camera poses) up to date with the state."""
+        ...
+
+
+W = TypeVar("W", SimPhysics, CameraWorld)
 
 
 @dataclass(frozen=True)
@@ -68,8 +92,8 @@ class TrackingReport:
     steps: int
 
 
-class _SimDevice:
-    def __init__(self, world: SimPhysics) -> None:
+class _SimDevice(Generic[W]):
+    def __init__(self, world: W) -> None:
         self._world = world
         self._connected = True
 
@@ -87,7 +111,8 @@ class _SimDevice:
         if not self._connected:
             raise NotConnected(f"{type(self).__name__} is disconnected; call connect() first")
 
-    def _reported(self, device: str, command: str, run: Callable[[], T]) -> T:
+    def _reported(self: _SimDevice[SimPhysics], device: str, command: str,
+                  run: Callable[[], T]) -> T:
         """``run()``, then a ``MotionEvent`` to the world's motion listeners (with the error it
         raised, if any, which is raised on)."""
         try:
@@ -125,7 +150,7 @@ def _tracking_errors(world: SimPhysics, q_d: np.ndarray, q: np.ndarray) -> tuple
     return float(err[worst]), float(tcp.max())
 
 
-class SimArm(_SimDevice, Arm):
+class SimArm(_SimDevice[SimPhysics], Arm):
     """The UR5 in MuJoCo, tracking joint trajectories with computed-torque control."""
 
     def __init__(self, world: SimPhysics) -> None:
@@ -267,7 +292,7 @@ class SimArm(_SimDevice, Arm):
         w.set_arm_target(w.data.qpos[w.arm_qpos].copy(), np.zeros(6), np.zeros(6))
 
 
-class SimGripper(_SimDevice, Gripper):
+class SimGripper(_SimDevice[SimPhysics], Gripper):
     """The RG2: two force-limited finger servos, the commanded gap ramped at ``closing_speed``."""
 
     def __init__(self, world: SimPhysics) -> None:
@@ -384,10 +409,10 @@ def make_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rend
     return mujoco.Renderer(model, height, width)
 
 
-class SimCamera(_SimDevice, Camera):
+class SimCamera(_SimDevice[CameraWorld], Camera):
     """The D435: MuJoCo's offscreen renderer for colour and planar depth at 640 x 480."""
 
-    def __init__(self, world: SimPhysics, rng: np.random.Generator) -> None:
+    def __init__(self, world: CameraWorld, rng: np.random.Generator) -> None:
         super().__init__(world)
         c = world.cfg.camera
         self._rng = rng
