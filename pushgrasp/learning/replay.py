@@ -94,8 +94,11 @@ class ReplayBuffer:
 
     def _array(self, name: str, shape: tuple, dtype) -> np.ndarray:
         if self.cfg.storage == "memmap":
-            os.makedirs(self.cfg.memmap_dir, exist_ok=True)
-            path = os.path.join(self.cfg.memmap_dir, f"replay_{name}.u8")
+            folder = self.cfg.memmap_dir
+            if not folder:
+                raise ValueError("replay.storage=memmap needs replay.memmap_dir (a directory path)")
+            os.makedirs(folder, exist_ok=True)
+            path = os.path.join(folder, f"replay_{name}.u8")
             return np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
         return np.zeros(shape, dtype)
 
@@ -211,7 +214,8 @@ class ReplayBuffer:
         w = (live.size * p[idx]) ** -self.cfg.beta
         return idx, w / ((live.size * live.min()) ** -self.cfg.beta)
 
-    def update_priorities(self, indices: np.ndarray | list[int], td_errors: np.ndarray) -> None:
+    def update_priorities(self, indices: np.ndarray | list[int],
+                          td_errors: np.ndarray | list[float]) -> None:
         """Set |TD error| of the given slots (the ranks follow at the next draw)."""
         idx = np.asarray(indices, dtype=np.int64)
         self.td[idx] = np.abs(np.asarray(td_errors, dtype=np.float64))
