@@ -6,19 +6,9 @@ a torch build lacks one, the flag is read from ``/proc/cpuinfo`` instead (Linux)
 
 ``model.precision: auto`` and ``model.channels_last: auto`` follow a probe and a rule, not a
 timing taken at start-up: a timing on a shared CPU varies with the load and would make two runs
-of the same seed on the same machine train in different precisions. The rule, from
-torchvision's DenseNet-121 ``features`` in eval mode over 36 canvases of 160 x 160 (the paper
-preset's trunk input), per CPU kind:
-
-=====================================  ===========  ======  ================
-CPU (cores)                            fp32 NCHW    bf16    bf16 channels-last
-=====================================  ===========  ======  ================
-Intel Xeon, AMX + AVX-512 BF16 (2)     1.14 s       0.56 s  0.32 s
-AMD EPYC Zen 4, AVX-512 BF16, no AMX   2.50 s       0.94 s  0.70 s (1 thread)
-AMD EPYC, AVX2 only (2)                ~2.3 s       2-4x slower than fp32 (emulated)
-=====================================  ===========  ======  ================
-
-so: on CUDA, bf16 where the GPU supports it and channels-last; on a CPU with native bf16 (AMX
+of the same seed on the same machine train in different precisions. The rule follows
+DenseNet-121 timings per CPU kind (docs/PERFORMANCE_NOTES.md, "Network precision and layout"):
+on CUDA, bf16 where the GPU supports it and channels-last; on a CPU with native bf16 (AMX
 tiles or AVX-512 BF16), bf16 autocast and channels-last; on any other CPU, fp32 and NCHW (no
 channels-last figure without native bf16 was measured to win once the per-image normalisation
 is counted). ``pushgrasp-bench suite=learning`` times every variant on the machine at hand and

@@ -28,17 +28,12 @@ Geometry (documented because the paper leaves it open):
   training update only the executed pixels are resampled (``PrimitiveQNet.q_at``), with the same
   arithmetic as the full map.
 
-Sizes (precision and layout: ``learning.device``; ``pushgrasp-bench suite=learning`` prints
-every variant and the ratio to plain DenseNet-121), first measured on a 2-core AVX2 CPU. One
-DenseNet-121 trunk over the 36 canvases of 160 x 160 (2.9-3.2 GFLOP each) takes about 2.3 s with
-both cores, so the paper preset's selection (2 primitives x 2 trunks) takes about 9 s here, not
-the 3 s targeted for a CPU with AMX bf16 (at the 50 ms per 320 x 320 bf16 image measured on
-such a CPU, the same preset would need about 1.8 s); VPG's layout
-(640 x 640 inputs, stride 32, batch 1, looped) takes several minutes at 36 rotations. The paper
-preset keeps the paper's four DenseNet-121 trunks and drops the last transition pool
-(``trunk_stride: 16``; no parameter changes, so ImageNet weights still load), giving a 10 x 10
-grid of 32-heightmap-pixel (6.4 cm) cells, upsampled bilinearly. The light preset is a
-three-layer FCN at stride 8 (20 x 20 cells of 3.2 cm, VPG's output resolution).
+Sizes: the paper preset keeps the paper's four DenseNet-121 trunks and drops the last
+transition pool (``trunk_stride: 16``; no parameter changes, so ImageNet weights still load),
+giving a 10 x 10 grid of 32-heightmap-pixel (6.4 cm) cells, upsampled bilinearly. The light
+preset is a three-layer FCN at stride 8 (20 x 20 cells of 3.2 cm, VPG's output resolution).
+Their speed, beside VPG's looped 640 x 640 layout: docs/PERFORMANCE_NOTES.md ("Q-networks");
+precision and layout: ``learning.device``.
 
 Batch normalisation (``batchnorm``): ``per_image`` (default) normalises each image by its own
 statistics with the BN's learned scale and shift, which is exactly train-mode BatchNorm at batch

@@ -6,9 +6,9 @@ fp32, the exact model, agent and ablation configs they were trained with, the pr
 they were trained in (kept where the model says ``auto``), the heightmap size and the number of
 training iterations. Beside it, ``<name>.json`` holds the file's SHA-256, the same
 configs and how the policy was made (command, seed, CPU, wall time, measured success), so a user
-can check the file and regenerate it. A training checkpoint (``checkpoint.pt``, 100 MB to 1 GB with
-its replay buffer) becomes a policy file (under 1 MB for ``model=compact``) by
-:func:`export_policy`; ``pushgrasp-export`` is its command line.
+can check the file and regenerate it. A training checkpoint (``checkpoint.pt``, with its replay
+buffer) becomes a policy file by :func:`export_policy` (sizes: docs/PERFORMANCE_NOTES.md);
+``pushgrasp-export`` is its command line.
 
 The shipped policy is ``pushgrasp/models/compact_seed0.pt`` (``models/`` at the top of the
 repository links there); ``pushgrasp-eval`` uses it when no ``checkpoint`` is given, and takes

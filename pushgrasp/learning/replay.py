@@ -9,12 +9,11 @@ replayed soon; the trainer overwrites it with its measured |TD error| after its 
 (``update_priorities``), as it does for every replayed transition.
 
 Storage is compact: colour as uint8 and height as uint16 in units of 0.1 mm (0 ... 6.5535 m;
-heights are >= 0 m above the table), 250 kB per 224 x 224 state. A transition's next state is
-usually the state of the transition after it, so it is stored once: a next state is kept
-separately only when the scene was reset in between (detected by comparing the stored arrays).
-10,000 transitions take about 2.5 GB plus about 250 kB per reset, in memory or in memory-mapped
-files (``storage: memmap``); numpy's zero-filled arrays and sparse files only take memory for
-what has been written.
+heights are >= 0 m above the table). A transition's next state is usually the state of the
+transition after it, so it is stored once: a next state is kept separately only when the scene
+was reset in between (detected by comparing the stored arrays). It lives in memory or in
+memory-mapped files (``storage: memmap``); numpy's zero-filled arrays and sparse files only take
+memory for what has been written (sizes: docs/PERFORMANCE_NOTES.md, "Replay memory").
 """
 
 from __future__ import annotations

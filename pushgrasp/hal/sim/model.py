@@ -33,9 +33,8 @@ Choices where the paper and VPG leave the cell open:
 * Physics ("fast but honest"): 2 ms steps, ``implicitfast``, pyramidal friction cones with
   ``impratio`` 10 (at 1 the blocks slid and crept at mm/s; elliptic cones made piles jitter),
   solver tolerance 1e-6, and MuJoCo's island sleeping: an island at rest costs nothing until
-  something touches it, as with the Bullet deactivation VPG's V-REP scenes used. Measured with
-  26 objects (2 shared cores): about 11-15x real time while the arm pushes through the pile,
-  2.5-5x with every object awake (sleeping off, the worst case).
+  something touches it, as with the Bullet deactivation VPG's V-REP scenes used (real-time
+  factors: docs/PERFORMANCE_NOTES.md, "Physics").
 * Arm control: see ``devices`` (computed torque, chosen by measured tracking error).
 """
 

@@ -1,13 +1,12 @@
 """The objects on the table: drop, place, count, remove, detect and recover from faults.
 
-How a scene changes its objects (chosen by measurement, see the ``sim`` benchmark): a new set of
-objects (``reset``/``place``) rebuilds the model from the world's base ``MjSpec`` plus one free body
-per object and compiles it (3-8 ms, plus 35-80 ms for a new offscreen renderer, against 0.2-1 s
-for the drop and settling that follow), so the model holds exactly the objects of the scene (no
-parked pool of 8 shapes x 26 bodies slowing every collision pass) and a seed gives the same model
-and the same scene bit for bit. A grasped object is *parked* instead (moved onto the table plane 2 m
-away, out of the camera's view, where it touches only the table and soon sleeps): removal happens
-after every successful grasp and parking costs nothing, where a rebuild would cost 40-90 ms.
+How a scene changes its objects (chosen by measurement: docs/PERFORMANCE_NOTES.md, "Scenes"):
+a new set of objects (``reset``/``place``) rebuilds the model from the world's base ``MjSpec``
+plus one free body per object and compiles it, so the model holds exactly the objects of the
+scene (no parked pool of bodies slowing every collision pass) and a seed gives the same model
+and the same scene bit for bit. A grasped object is *parked* instead (moved onto the table plane
+2 m away, out of the camera's view, where it touches only the table and soon sleeps): removal
+happens after every successful grasp, and parking costs nothing where a rebuild would not.
 Objects that bounce off the workspace during a drop are dropped again (as VPG re-drops), so a
 fresh scene has all of its objects over the workspace.
 
