@@ -46,7 +46,7 @@ class TwinCalibrationCell:
         self.arm = arm
         self.twin_camera = twin_camera
         self.camera = RealSenseCamera(camera_cfg or CameraConfig(),
-                                      T_base_cam=np.asarray(world.camera.pose, dtype=float),
+                                      T_base_cam=np.asarray(twin_camera.true_pose, dtype=float),
                                       frame_source=twin_camera)
         self._on_close = on_close
 

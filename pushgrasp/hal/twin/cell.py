@@ -76,7 +76,10 @@ class TwinCell:
         self.devices = RealCell(self.real_cfg)
         self.twin_camera = TwinCamera(StateCopyCamera(self.world, c.lock),
                                       clock=lambda: c.timestamp)
-        truth = None if cam.pose_file else self.world.camera.true_pose
+        # the controller's thread steps the world from here on: read it through the state copy,
+        # taken under the controller's lock (an unlocked mj_forward beside its mj_step corrupts
+        # MuJoCo's stack: "mj_copyDataVisual: ... stack is in use", or a segmentation fault)
+        truth = None if cam.pose_file else self.twin_camera.true_pose
         self.devices.camera = RealSenseCamera(self.real_cfg.camera, T_base_cam=truth,
                                               frame_source=self.twin_camera)
         self.arm: UR5Arm = self.devices.arm
