@@ -143,3 +143,88 @@ def test_actor_step_takes_the_learner_weights_and_labels_with_its_target(tmp_pat
         assert np.array_equal(second.color, tr.next_color) or tr.done  # it went on from s'
     finally:
         actor.close()
+
+
+def test_an_actor_step_whose_next_state_was_not_seen_is_marked_unobserved(tmp_path, monkeypatch):
+    """A camera that stops right after the action (``HardwareTimeout``, as a D435 whose stream
+    stopped): the actor's transition says its s' was not observed, with the fault and the reset
+    in its log, and the actor goes on from the recovered cell."""
+    import types
+
+    from pushgrasp.distributed.actor import ExperienceActor, net_arrays
+    from pushgrasp.hal.interfaces import HardwareTimeout
+    from pushgrasp.learning.agent import Agent
+
+    monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(get=lambda box: box))
+    cfg = train_cfg(tmp_path, "iterations=1", "seed=0")
+    lc = learning_config(cfg, str(tmp_path))
+    perception = to_objects(cfg, "perception")["perception"]
+    learner = Agent(lc.model, lc.agent, lc.ablation, perception.normalize, seed=5)
+    actor = ExperienceActor(0, 0, lc, workcell_factory(cfg), perception.normalize,
+                            perception.change)
+    camera = actor.workcell.camera
+    read, reads = camera.read, []
+
+    def stalls_on_the_second_read():
+        reads.append(1)
+        if len(reads) == 2:  # the first read after the first action
+            raise HardwareTimeout("test camera: no frame within 2.0 s")
+        return read()
+
+    monkeypatch.setattr(camera, "read", stalls_on_the_second_read)
+    try:
+        tr = actor.act([net_arrays(learner.online)], 1, [net_arrays(learner.target)], 0, 0)
+        assert not tr.observed
+        assert tr.log["fault"].startswith("HardwareTimeout: test camera")
+        assert tr.log["reset_reason"] == "fault"
+        second = actor.act([None], 1, [None], 0, 1)  # the recovered cell, a new scene
+        assert second.observed and second.log["fault"] is None
+    finally:
+        actor.close()
+
+
+def test_the_learner_logs_an_unobserved_step_but_neither_stores_nor_learns_it(tmp_path,
+                                                                               ray_local):
+    """Fed a transition whose s' was not observed, the Ape-X learner writes its log row (fault
+    and reset included) but adds nothing to the replay and makes no update; the next, observed
+    transition is stored and learnt from as usual: no row lost, no transition written twice."""
+    from pushgrasp.distributed.actor import Transition
+    from pushgrasp.distributed.config import LearnerConfig, RayConfig
+    from pushgrasp.distributed.learner import ApeXTrainer
+
+    run_dir = tmp_path / "run"
+    cfg = train_cfg(run_dir, "iterations=2", "trainer.actors=1")
+    lc = learning_config(cfg, str(run_dir))
+    perception = to_objects(cfg, "perception")["perception"]
+    rng = np.random.default_rng(0)
+
+    def transition(observed: bool, fault: str | None) -> Transition:
+        color = rng.integers(0, 255, (224, 224, 3), dtype=np.uint8)
+        height = rng.uniform(0.0, 0.05, (224, 224)).astype(np.float32)
+        log = {"primitive": "grasp", "row": 100, "col": 90, "rotation": 3, "q_value": 0.2,
+               "explored": False, "executed": True, "reward": 0.0, "grasp_success": False,
+               "change_detected": False, "epsilon": 0.5, "objects_left": 10,
+               "reset_reason": "fault" if fault else None, "fault": fault,
+               "seconds_sim": 1.0, "seconds_perception": 0.01, "seconds_network": 0.1,
+               "actor": 0, "weights_version": 0, "seconds_actor": 1.2}
+        return Transition(color, height, "grasp", 3, 100, 90, 0.0, color, height, fault is not None,
+                          0.0, 0, 0.2, log, observed=observed)
+
+    fed = [transition(False, "HardwareTimeout: no frame"), transition(True, None)]
+    trainer = ApeXTrainer(lc, workcell_factory(cfg), RayConfig(), LearnerConfig(),
+                          normalization=perception.normalize, change=perception.change)
+    trainer._next_transition = lambda: (fed.pop(0), 0)  # what the actor delivered
+    try:
+        faulted = trainer.step()
+        assert len(trainer.replay) == 0 and trainer.agent.updates == 0
+        assert faulted["fault"] == "HardwareTimeout: no frame" and faulted["updates"] == 0
+        assert faulted["loss"] is None and faulted["label"] is None
+        assert faulted["reset_reason"] == "fault"
+        stored = trainer.step()
+        assert len(trainer.replay) == 1 and trainer.agent.updates == 1
+        assert stored["updates"] == 1 and np.isfinite(stored["loss"])
+    finally:
+        trainer.close()
+    rows = read_log(str(run_dir / "log.jsonl"))
+    assert [r["iteration"] for r in rows] == [0, 1]
+    assert [r["fault"] for r in rows] == ["HardwareTimeout: no frame", None]

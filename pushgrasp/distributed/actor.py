@@ -58,6 +58,9 @@ class Transition:
     td_error: float  # initial priority |y - Q(s, a)| (eq. 35)
     log: dict  # the acting half of a log row (learning.trainer.LOG_FIELDS)
     next_action: Any = None  # agent.future_value=double: the online argmax at s' (replay keeps it)
+    # False when s' was never observed (a camera fault after the action, Workcell.observe):
+    # the learner logs the step but neither stores nor learns from it, as the Trainer does
+    observed: bool = True
 
 
 # a boxed reference is not fetched until the actor asks
@@ -154,7 +157,7 @@ class ExperienceActor:
         out = Transition(state.color, state.height, action.primitive, int(action.rotation),
                          int(action.row), int(action.col), r, nxt.color, nxt.height, terminal,
                          label, agent.target_version, abs(label - float(action.q_value)), log,
-                         next_action)
+                         next_action, observed=not outcome.unobserved)
         if done:
             wc.reset(tc.n_objects)
             nxt = wc.observe()

@@ -9,7 +9,9 @@ run log and the checkpoints. :class:`ApeXTrainer` *is* a ``learning.trainer.Trai
 iteration is "receive one transition and learn from it"; ``step``, ``run``, ``close``,
 ``checkpoint`` and ``resume`` are the single-process ones (the checkpoint holds the same state).
 
-Per transition received (one log row, ``iteration`` = transitions so far):
+Per transition received (one log row, ``iteration`` = transitions so far; a transition whose
+s' was never observed, ``Transition.observed`` false after a camera fault, is logged but neither
+stored nor learnt from, as in ``Trainer``):
 
 1. it enters the replay with its actor's |TD error| as priority;
 2. ``learner.updates_per_transition`` (on average) SGD steps follow; the first takes the new
@@ -256,14 +258,17 @@ class ApeXTrainer(Trainer):
         """Receive one transition, store it, learn from it; returns (log row, state)."""
         tr, slot = self._next_transition()
         t0 = time.perf_counter()
-        new = self.replay.add(tr.color, tr.height, tr.primitive, tr.rotation, tr.row, tr.col,
-                              tr.reward, tr.next_color, tr.next_height, tr.done, tr.label,
-                              tr.label_version, next_action=tr.next_action)
-        self.replay.update_priorities([new], [tr.td_error])  # Ape-X: the actor's priority
-        self._credit += self.lcfg.updates_per_transition
         first, label, loss, td = True, tr.label, None, tr.td_error
         updates = 0
-        while self._credit >= 1.0 - 1e-9:
+        if tr.observed:
+            new = self.replay.add(tr.color, tr.height, tr.primitive, tr.rotation, tr.row,
+                                  tr.col, tr.reward, tr.next_color, tr.next_height, tr.done,
+                                  tr.label, tr.label_version, next_action=tr.next_action)
+            self.replay.update_priorities([new], [tr.td_error])  # Ape-X: the actor's priority
+            self._credit += self.lcfg.updates_per_transition
+        else:  # s' was not observed (Workcell.observe): logged, neither stored nor learnt
+            new, label, td = None, None, None
+        while tr.observed and self._credit >= 1.0 - 1e-9:
             self._credit -= 1.0
             result, lab = self._update(new if first else None, tr if first else None)
             if first:
