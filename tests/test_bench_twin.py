@@ -53,6 +53,18 @@ def test_time_scale_divides_periods_and_timestamps():
     assert not bench.late_packages(ts, rx, P, time_scale=1.0).any()  # at 1x: within 2 ms
 
 
+def test_late_packages_are_told_apart_by_where_they_became_late():
+    ts, rx = _stream(1000)
+    sent = np.c_[ts, rx - 50e-6]  # each package leaves the controller 50 us before it arrives
+    sent[300:, 1] += 0.005  # the controller's loop stalls 5 ms before package 300...
+    rx[300:] += 0.005
+    rx[700:] += 0.005  # ...and the receiver alone stalls 5 ms before package 700
+    late = bench.late_packages(ts, rx, P)
+    assert np.flatnonzero(late).tolist() == [300, 700]
+    when_sent = bench.late_when_sent(ts, late, sent, P)
+    assert np.flatnonzero(when_sent).tolist() == [300]
+
+
 def test_the_suite_is_registered_and_measures_the_running_twin():
     pytest.importorskip("mujoco")
     pytest.importorskip("pyrealsense2")
@@ -60,6 +72,7 @@ def test_the_suite_is_registered_and_measures_the_running_twin():
     s = bench.stream_while_rendering(500.0, 0.5, render=True)
     assert s["packages"] > 20 and s["renders_per_s"] > 0
     assert 0.0 <= s["late_pct"] <= 100.0 and s["late"] <= s["packages"]
+    assert 0.0 <= s["late_when_sent"] <= s["late"]
 
 
 def test_an_evaluation_run_on_the_twin_is_timed_and_stops_the_controller_it_built():

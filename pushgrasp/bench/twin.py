@@ -17,8 +17,12 @@
   A package is *late* when it arrives more than one controller period (wall time) after it was
   due, one period after the package before it (``late_packages``): each missed deadline of the
   controller's loop, or of the client reading it, counts once. Target: under 1 %. Also noted:
-  the longest gap between two packages, and how far the controller's clock fell behind wall
-  time (its loop drops a backlog of more than 20 ms rather than burst).
+  how many of the late packages the controller already sent late (the same rule on its send
+  times, ``late_when_sent``; the others were late in the receiver only), the longest gap
+  between two packages, how far the controller's clock fell behind wall time (its loop drops a
+  backlog of more than 20 ms rather than burst), and whether the OS granted SCHED_FIFO to the
+  controller's loop and the receiver (``robot.realtime_priority``,
+  ``robot.real.rtde_rt_priority``; the client is built with the adapters' priority).
 
 The controller and the client share this process's interpreter with the renders, as in
 ``pushgrasp-eval robot=twin``; the machine's other load shows in these figures.
@@ -29,6 +33,7 @@ from __future__ import annotations
 import json
 import tempfile
 import time
+from collections import deque
 from dataclasses import replace
 
 import numpy as np
@@ -55,6 +60,22 @@ def late_packages(ts: np.ndarray, rx: np.ndarray, period: float,
     late = np.zeros(len(ts), dtype=bool)
     late[1:] = np.diff(rx) > (np.diff(ts) + period) / float(time_scale)
     return late
+
+
+def late_when_sent(ts: np.ndarray, late: np.ndarray, sent: np.ndarray, period: float,
+                   time_scale: float = 1.0) -> np.ndarray:
+    """Which of the ``late`` packages (``late_packages``) the controller already sent late, by
+    the same rule applied to its send times (``sent``: rows of controller timestamp, wall time
+    sent, as ``FakeURController.sent_log``); the others were late only in the receiver."""
+    ts = np.asarray(ts, dtype=float)
+    sent = np.asarray(sent, dtype=float).reshape(-1, 2)
+    at = dict(zip(np.round(sent[:, 0] / period).astype(int), sent[:, 1], strict=True))
+    out = np.zeros(len(ts), dtype=bool)
+    for i in np.flatnonzero(late):
+        a, b = at.get(round(ts[i - 1] / period)), at.get(round(ts[i] / period))
+        if a is not None and b is not None:
+            out[i] = b - a > (ts[i] - ts[i - 1] + period) / float(time_scale)
+    return out
 
 
 def longest_gap(rx: np.ndarray) -> float:
@@ -109,13 +130,16 @@ def stream_while_rendering(rate: float, seconds: float, render: bool,
     try:
         cell.scene.reset(10, np.random.default_rng(0))
         c = cell.controller
-        with rtde.RTDEClient("127.0.0.1", c.rtde_port, history=int(rate * seconds * 4)) as cl:
+        c.sent_log = deque(maxlen=int(rate * seconds * 4))
+        with rtde.RTDEClient("127.0.0.1", c.rtde_port, history=int(rate * seconds * 4),
+                             rt_priority=cell.real_cfg.rtde_rt_priority) as cl:
             cl.setup_outputs(rtde.DEFAULT_OUTPUTS, rate)
             cl.start()
             cl.wait_for_state(0, timeout=2.0)
             if render:
                 cell.camera.connect()
             cl.history.clear()
+            c.sent_log.clear()
             t0 = time.monotonic()
             while time.monotonic() - t0 < seconds:
                 if render:
@@ -126,15 +150,24 @@ def stream_while_rendering(rate: float, seconds: float, render: bool,
             wall = time.monotonic() - t0
             cl.pause()
             hist = np.array(list(cl.history))
+            sent = np.array(list(c.sent_log))
+            realtime = (c.realtime, cl.realtime)
     finally:
         cell.close()
     ts, rx = hist[:, 0], hist[:, 1]
     late = late_packages(ts, rx, 1.0 / rate, time_scale)
+    sent_late = late_when_sent(ts, late, sent, 1.0 / rate, time_scale)
     lag = 1.0 - (ts[-1] - ts[0]) / time_scale / (rx[-1] - rx[0])
     return {"packages": float(len(ts)), "late": float(late.sum()),
+            "late_when_sent": float(sent_late.sum()),
             "longest_gap_ms": 1000.0 * longest_gap(rx),
             "late_pct": 100.0 * float(late.mean()), "renders_per_s": renders / wall,
-            "clock_lag_pct": 100.0 * lag}
+            "clock_lag_pct": 100.0 * lag, "controller_realtime": float(realtime[0]),
+            "receiver_realtime": float(realtime[1])}
+
+
+def _granted(flag: float) -> str:
+    return "granted" if flag else "not granted"
 
 
 def _failed(name: str, exc: Exception) -> Measurement:
@@ -167,10 +200,14 @@ def run(quick: bool = False) -> list[Measurement]:
             except Exception as exc:
                 rows.append(_failed(name, exc))
                 continue
-            note = (f"{int(s['late'])} of {int(s['packages'])} packages in {seconds:g} s, "
+            note = (f"{int(s['late'])} of {int(s['packages'])} packages in {seconds:g} s "
+                    f"({int(s['late_when_sent'])} of them sent late by the controller, the "
+                    "others late in the receiver), "
                     f"longest gap {s['longest_gap_ms']:.1f} ms; controller clock "
                     f"{s['clock_lag_pct']:.1f} % behind wall time"
-                    + (f"; {s['renders_per_s']:.1f} renders/s" if render else ""))
+                    + (f"; {s['renders_per_s']:.1f} renders/s" if render else "")
+                    + f"; SCHED_FIFO controller {_granted(s['controller_realtime'])}, "
+                      f"receiver {_granted(s['receiver_realtime'])}")
             rows.append(at_most(SUITE, name, s["late_pct"], "%", LATE_TARGET, note) if render
                         else Measurement(SUITE, name, s["late_pct"], "%", note=note))
     return rows

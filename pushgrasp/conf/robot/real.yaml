@@ -8,6 +8,7 @@ rtde_port: 30004
 script_port: 30002        # secondary interface: URScript text
 dashboard_port: 29999     # dashboard server: power, brakes, protective-stop recovery
 rtde_frequency: 125.0     # Hz (CB3 maximum; e-Series: up to 500)
+rtde_rt_priority: 0       # SCHED_FIFO 1-99 for the RTDE receiver (0: ordinary), as ur_rtde
 connect_timeout: 2.0      # s
 reply_timeout: 1.0        # s, every RTDE request
 state_timeout: 0.5        # s without a fresh state -> HardwareTimeout

@@ -13,7 +13,10 @@ rtde_port: 0              # 0: OS-chosen loopback ports
 script_port: 0
 dashboard_port: 0
 confirm_unlock: false     # true: unlock protective stops without asking (only on the twin)
+realtime_priority: 20     # SCHED_FIFO priority of the controller's loop where allowed (0: off)
+switch_interval: 0.0005   # s: Python's thread switch interval at most this while a twin is open
 real:
+  rtde_rt_priority: 10    # the adapters' RTDE receiver under SCHED_FIFO where allowed (0: off)
   camera:
     pose_file: ""         # "": the twin's true camera pose; or the file pushgrasp-calibrate wrote
     warmup_frames: 1      # renders need no auto-exposure settling

@@ -35,6 +35,10 @@ controller's clock, state and faults:
   (silent stream and no replies, or an arm that stops moving), :meth:`refuse_programs`,
   :meth:`restart` (a reboot: powered off, same ports), and :meth:`fault_during_motion` to fire
   one of them a given time after the next motion program starts.
+* **Real time** (``realtime_priority``, 0: off): the loop's thread runs under ``SCHED_FIFO``
+  where the OS allows it (:mod:`pushgrasp.hal.real.realtime`), as a controller's loop does, so
+  other work in the process or on the machine does not make its ticks late; behind its clock,
+  it still rests a quarter period per tick.
 
 It keeps every received program in ``scripts`` and a trace of measured joint positions (every
 tick) in ``trace`` for tests. Kinematics: ``pushgrasp.kinematics.dh.fk`` and ``ik.ik_nearest``.
@@ -62,6 +66,7 @@ from pushgrasp.hal.fake.rtde_server import RTDEServer
 from pushgrasp.hal.fake.script import Program
 from pushgrasp.hal.fake.script_server import ScriptServer
 from pushgrasp.hal.real import rtde
+from pushgrasp.hal.real.realtime import make_realtime
 
 log = logging.getLogger(__name__)
 
@@ -86,7 +91,7 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
                  rtde_port: int = 0, script_port: int = 0, dashboard_port: int = 0,
                  powered: bool = True, programs: dict[str, str] | None = None,
                  unlock_wait: float = 5.0, plant: Plant | None = None,
-                 time_scale: float = 1.0) -> None:
+                 time_scale: float = 1.0, realtime_priority: int = 0) -> None:
         for name, port in (("rtde_port", rtde_port), ("script_port", script_port),
                            ("dashboard_port", dashboard_port)):
             if not 0 <= int(port) <= 65535:
@@ -97,6 +102,13 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
         if not (math.isfinite(float(time_scale)) and float(time_scale) > 0):
             raise ValueError(f"time_scale={time_scale}: controller seconds per wall second must "
                              "be positive (1: wall time)")
+        if not 0 <= int(realtime_priority) <= 99:
+            raise ValueError(f"realtime_priority={realtime_priority}: SCHED_FIFO priorities "
+                             "are 1..99 (0: ordinary scheduling)")
+        #: SCHED_FIFO priority of the physics loop's thread (0: ordinary), and whether the OS
+        #: granted it to the running loop (``hal.real.realtime``).
+        self.realtime_priority = int(realtime_priority)
+        self.realtime = False
         self.rate = float(rate)
         #: Controller seconds per wall second: 1 is a robot's wall time; 4 runs the clock, the
         #: RTDE stream and every URScript timing four times faster, consistently.
@@ -156,6 +168,9 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
         #: "fault" (kind), in order.
         self.events: list[tuple[float, str, object]] = []
         self.trace: deque[tuple[float, np.ndarray]] = deque(maxlen=trace_length)
+        #: Set to a deque to log ``(timestamp, time.monotonic())`` as each tick's RTDE data
+        #: packages leave (for measurements: a late package late already when sent).
+        self.sent_log: deque[tuple[float, float]] | None = None
         self._program: Program | None = None
         self._phase = 0.0
         self._lock = threading.RLock()
@@ -405,6 +420,7 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
     # -- physics ----------------------------------------------------------------------------
 
     def _physics_loop(self) -> None:
+        self.realtime = make_realtime(self.realtime_priority)
         next_t = time.monotonic()
         wall_dt = self.dt / self.time_scale
         while not self._stop.is_set():
@@ -413,8 +429,11 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
             delay = next_t - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
-            elif delay < -0.02:  # overloaded machine: catch up at most 10 ticks, then resync
-                next_t = time.monotonic()
+            else:
+                if delay < -0.02:  # overloaded machine: catch up at most 10 ticks, then resync
+                    next_t = time.monotonic()
+                if self.realtime:  # a real-time loop behind its clock still leaves the CPU
+                    self._stop.wait(wall_dt / 4)
 
     def _tick(self) -> None:
         sends: list[tuple[ClientConnection, bytes]] = []
@@ -470,6 +489,8 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
                     sends.extend((c, blob) for c in self._script_conns)
         for c, data in sends:
             c.send(data)
+        if sends and self.sent_log is not None:
+            self.sent_log.append((self.timestamp, time.monotonic()))
 
     # -- RTDE server --------------------------------------------------------------------------
 

@@ -119,6 +119,9 @@ class RealConfig:
     script_port: int = 30002  # secondary interface (URScript text)
     dashboard_port: int = 29999  # dashboard server (power, brakes, protective-stop recovery)
     rtde_frequency: float = 125.0  # Hz
+    #: SCHED_FIFO priority (1-99) of the RTDE receive thread where the OS allows it, as
+    #: ur_rtde's ``rt_priority``; 0: ordinary scheduling (see ``hal.real.realtime``)
+    rtde_rt_priority: int = 0
     connect_timeout: float = 2.0  # s
     reply_timeout: float = 1.0  # s, for every RTDE request
     state_timeout: float = 0.5  # s without a fresh state -> HardwareTimeout
@@ -187,6 +190,8 @@ def validate(cfg: RealConfig) -> None:
         need(getattr(cfg, name) > 0, f"{name} must be > 0, got {getattr(cfg, name)}")
     for name in ("rtde_port", "script_port", "dashboard_port"):
         need(1 <= getattr(cfg, name) <= 65535, f"{name}={getattr(cfg, name)} is not a TCP port")
+    need(0 <= cfg.rtde_rt_priority <= 99,
+         f"rtde_rt_priority={cfg.rtde_rt_priority} must be a SCHED_FIFO priority 1..99 (0: off)")
     need(cfg.contact_stop_force >= 0,
          f"contact_stop_force={cfg.contact_stop_force} must be >= 0 N (0: off)")
     need(cfg.protective_stop_wait >= 0, "protective_stop_wait must be >= 0 s (UR: 5)")

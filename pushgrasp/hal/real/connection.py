@@ -55,7 +55,7 @@ class URConnection:
     def _make_rtde(self) -> rtde.RTDEClient:
         c = self.cfg
         return rtde.RTDEClient(c.host, c.rtde_port, timeout=c.reply_timeout,
-                               connect_timeout=c.connect_timeout)
+                               connect_timeout=c.connect_timeout, rt_priority=c.rtde_rt_priority)
 
     def _make_script(self) -> us.ScriptChannel:
         c = self.cfg

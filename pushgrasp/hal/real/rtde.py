@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pushgrasp.hal.interfaces import HardwareError, HardwareTimeout, NotConnected
+from pushgrasp.hal.real.realtime import make_realtime
 
 # one recipe field's value: a scalar (DOUBLE, INT32, UINT8, BOOL, ...) or a VECTOR6D/3D/6INT32 array
 FieldValue = bool | int | float | np.ndarray
@@ -524,10 +525,19 @@ class RTDEClient:
             s = c.wait_for_state(timeout=0.5)
 
     ``timeout`` bounds every request/reply exchange and ``connect_timeout`` the TCP connect.
+    ``rt_priority`` (1-99; 0: ordinary scheduling) runs the receiver under ``SCHED_FIFO`` where
+    the OS allows it (:mod:`~pushgrasp.hal.real.realtime`, ``ur_rtde``'s ``rt_priority``), so a
+    busy process (renders, image processing) does not delay the stamping of arriving packages.
     """
 
     def __init__(self, host: str, port: int = 30004, timeout: float = 1.0,
-                 connect_timeout: float = 2.0, history: int = 0) -> None:
+                 connect_timeout: float = 2.0, history: int = 0, rt_priority: int = 0) -> None:
+        if not 0 <= int(rt_priority) <= 99:
+            raise ValueError(f"rt_priority={rt_priority}: SCHED_FIFO priorities are 1..99 "
+                             "(0: ordinary scheduling)")
+        self.rt_priority = int(rt_priority)
+        #: Whether the OS granted ``rt_priority`` to the running receiver.
+        self.realtime = False
         self.host, self.port = host, int(port)
         self.timeout, self.connect_timeout = float(timeout), float(connect_timeout)
         self._sock: socket.socket | None = None
@@ -616,6 +626,7 @@ class RTDEClient:
     # -- receiving -----------------------------------------------------------------------
 
     def _receive_loop(self, sock: socket.socket) -> None:
+        self.realtime = make_realtime(self.rt_priority)
         reader = PacketReader()
         try:
             while not self._stop.is_set():

@@ -71,9 +71,9 @@ def depth_to_z16(depth_m: np.ndarray, units: float) -> np.ndarray:
     """Planar depth (m, 0 or NaN where unknown) -> Z16 device units (0 = no return)."""
     if not units > 0:
         raise HardwareError(f"depth units must be > 0 m/unit, got {units}")
-    d = np.asarray(depth_m, dtype=np.float64)
-    z = np.rint(np.where(np.isfinite(d) & (d > 0), d, 0.0) / units)
-    z[z > Z16_MAX] = 0  # beyond the Z16 range: no reading
+    z = np.divide(depth_m, units, dtype=np.float64)  # one pass each, in place: few GIL holds
+    np.rint(z, out=z)
+    z[~((z > 0) & (z <= Z16_MAX))] = 0  # unknown (NaN, <= 0) or beyond the Z16 range: none
     return z.astype(np.uint16)
 
 

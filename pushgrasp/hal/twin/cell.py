@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import atexit
 import logging
+import sys
+import threading
 import time
 import weakref
 from dataclasses import replace
@@ -55,9 +57,15 @@ class TwinCell:
         self.controller = FakeURController(
             rate=cfg.controller_rate, plant=self.plant, time_scale=cfg.time_scale,
             rtde_port=cfg.rtde_port, script_port=cfg.script_port,
-            dashboard_port=cfg.dashboard_port)
+            dashboard_port=cfg.dashboard_port, realtime_priority=cfg.realtime_priority)
         self.controller.force_limit = float(cfg.force_limit)
-        self.controller.start()
+        _SWITCH.hold(cfg.switch_interval)
+        self._holds_switch = True
+        try:
+            self.controller.start()
+        except BaseException:
+            self._release_switch()
+            raise
         c = self.controller
         #: The adapters' config: the twin's loopback ports; waits that count the twin's time
         #: (UR's 5 s after a protective stop, the camera's frame timeout) scaled to wall time.
@@ -109,6 +117,12 @@ class TwinCell:
         self.disconnect()
         self.twin_camera.close()
         self.controller.close()
+        self._release_switch()
+
+    def _release_switch(self) -> None:
+        if self._holds_switch:
+            self._holds_switch = False
+            _SWITCH.release()
 
     def __enter__(self) -> TwinCell:
         self.connect()
@@ -147,6 +161,33 @@ class TwinCell:
         state = _fresh_state(conn)
         if int(state["runtime_state"]) != rtde.RUNTIME_STOPPED:  # a program still runs
             self.arm.stop()
+
+
+class _SwitchInterval:
+    """Python's thread switch interval held at most a given value while any twin is open
+    (``TwinConfig.switch_interval``); the value before the first hold returns after the last."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._holds: list[float] = []
+        self._before = sys.getswitchinterval()
+
+    def hold(self, seconds: float) -> None:
+        with self._lock:
+            if not self._holds:
+                self._before = sys.getswitchinterval()
+            self._holds.append(float(seconds))
+            sys.setswitchinterval(min(self._before, *self._holds))
+
+    def release(self) -> None:
+        with self._lock:
+            if self._holds:
+                self._holds.pop()
+            sys.setswitchinterval(min(self._before, *self._holds) if self._holds
+                                  else self._before)
+
+
+_SWITCH = _SwitchInterval()
 
 
 def _close_at_exit(ref: weakref.ref) -> None:

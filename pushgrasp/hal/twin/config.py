@@ -13,6 +13,14 @@ adapters: so its config is the controller's own keys, ``sim`` (the cell: a
   by ``time_scale``.
 - ``force_limit`` 150 N: a contact force on the RG2 above it raises a protective stop, as a UR
   does past its force limit (150 N is the e-Series default of the "normal" safety preset).
+- ``realtime_priority`` 20 and ``real.rtde_rt_priority`` 10: the controller's loop and the
+  adapters' RTDE receiver run under ``SCHED_FIFO`` where the OS allows it
+  (``hal.real.realtime``; elsewhere: ordinary scheduling), so MuJoCo's renders on the same CPU
+  do not make the controller's ticks or their reception late; 0 turns either off.
+- ``switch_interval`` 0.0005 s: while a twin is open, Python's thread switch interval
+  (``sys.setswitchinterval``, 0.005 s by default, longer than a 500 Hz period) is at most this,
+  so the controller's and the receiver's threads get the interpreter back within a period; the
+  previous value returns when the last twin closes.
 - Ports 0: OS-chosen loopback ports (a fixed port in use is one line naming it). The adapters'
   ``real.host`` and ports are set to the twin's.
 - ``real.camera.pose_file`` "": the camera adapter reports the twin's true camera pose; point
@@ -47,9 +55,12 @@ class TwinConfig:
     script_port: int = 0
     dashboard_port: int = 0
     confirm_unlock: bool = False  # true: unlock protective stops without asking (twin only)
+    realtime_priority: int = 20  # SCHED_FIFO priority of the controller's loop (0: ordinary)
+    switch_interval: float = 0.0005  # s: Python's thread switch interval at most this
     sim: SimConfig = field(default_factory=SimConfig)
     real: RealConfig = field(default_factory=lambda: RealConfig(
-        host="127.0.0.1", camera=CameraConfig(pose_file="", warmup_frames=1)))
+        host="127.0.0.1", rtde_rt_priority=10,
+        camera=CameraConfig(pose_file="", warmup_frames=1)))
 
     def __post_init__(self) -> None:
         validate(self)
@@ -66,6 +77,12 @@ def validate(cfg: TwinConfig) -> None:
                          "or 125 (CB3) Hz")
     if not (math.isfinite(cfg.time_scale) and cfg.time_scale > 0):
         raise ValueError(f"robot.time_scale={cfg.time_scale} must be > 0 (1: wall time)")
+    if not 0 <= cfg.realtime_priority <= 99:
+        raise ValueError(f"robot.realtime_priority={cfg.realtime_priority} must be a "
+                         "SCHED_FIFO priority 1..99 (0: ordinary scheduling)")
+    if not (math.isfinite(cfg.switch_interval) and cfg.switch_interval > 0):
+        raise ValueError(f"robot.switch_interval={cfg.switch_interval} must be > 0 s "
+                         "(Python's default: 0.005)")
     if not cfg.force_limit > 0:
         raise ValueError(f"robot.force_limit={cfg.force_limit} must be > 0 N")
     for name in ("rtde_port", "script_port", "dashboard_port"):
