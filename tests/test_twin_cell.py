@@ -37,8 +37,14 @@ def cube_at(x: float, y: float, yaw: float = 0.0) -> list[ObjectSpec]:
 
 @pytest.fixture
 def cell():
-    with TwinCell(TwinConfig(time_scale=4.0), seed=0) as c:
-        yield c
+    with TwinCell(TwinConfig(time_scale=4.0), seed=0, check_lock=True) as c:
+        yield c  # an unlocked read of the twin's world raises in these tests
+
+
+def locked(cell: TwinCell, read):
+    """``read()`` under the twin's world lock."""
+    with cell.lock:
+        return read()
 
 
 def cube_pose(cell: TwinCell) -> np.ndarray:
@@ -61,7 +67,8 @@ def test_state_is_mujocos(cell):
     np.testing.assert_allclose(cell.arm.joint_positions(), q_sim, atol=1e-6)
     state = cell.arm.connection.state()
     np.testing.assert_allclose(state["actual_TCP_pose"], us.pose_to_vector(T_sim), atol=1e-6)
-    assert cell.gripper.width() == pytest.approx(cell.world.gripper.width(), abs=1e-3)
+    assert cell.gripper.width() == pytest.approx(locked(cell, cell.world.gripper.width),
+                                                 abs=1e-3)
 
 
 def test_a_grasp_through_the_real_adapters_lifts_the_cube(cell):
@@ -113,9 +120,10 @@ def test_a_push_through_the_real_adapters_changes_the_heightmap(cell):
 def test_rg_grip_moves_the_mujoco_fingers(cell):
     ch = cell.arm.connection.script
     ch.send(us.program(["rg_grip(30, 20)"]))
-    wait_until(lambda: abs(cell.world.gripper.width() - 0.03) < 2e-3, what="fingers at 30 mm")
+    width = cell.world.gripper.width
+    wait_until(lambda: abs(locked(cell, width) - 0.03) < 2e-3, what="fingers at 30 mm")
     ch.send(us.program(["set_tool_digital_out(0, True)"]))  # tool output: closes
-    wait_until(lambda: cell.world.gripper.width() < 1e-3, what="fingers closed")
+    wait_until(lambda: locked(cell, width) < 1e-3, what="fingers closed")
     wait_until(lambda: cell.gripper.width() < 1e-3, what="the width reported closed")
 
 
@@ -129,11 +137,12 @@ def test_contact_force_over_the_limit_is_a_protective_stop(cell):
                         CFG)
     assert cell.controller.safety_mode == 3
     assert ("fault", "force_limit") in [(k, v) for _, k, v in cell.controller.events]
-    wait_until(lambda: np.abs(cell.world.data.qvel[:6]).max() < 0.01, 1.0,
-               "the arm at rest where it stopped")
-    q = cell.world.data.qpos[:6].copy()
+    wait_until(lambda: locked(cell, lambda: np.abs(cell.world.data.qvel[:6]).max()) < 0.01,
+               1.0, "the arm at rest where it stopped")
+    q = locked(cell, lambda: cell.world.data.qpos[:6].copy())
     time.sleep(0.1)
-    np.testing.assert_allclose(cell.world.data.qpos[:6], q, atol=1e-3)
+    np.testing.assert_allclose(locked(cell, lambda: cell.world.data.qpos[:6].copy()), q,
+                               atol=1e-3)
 
 
 def test_unknown_urscript_is_a_script_error_not_a_traceback(cell):
@@ -195,13 +204,14 @@ def test_runtime_state_is_reported(cell):
 def test_mujoco_tracks_the_commanded_samples_within_2mm(cell):
     """The arm follows the controller's commanded joint samples (a grasp's servoj stream): the
     flange, by the package's FK of MuJoCo's joints, within 2 mm of the command's at each tick."""
-    errors = []
+    errors, owned = [], []
     step = cell.plant.step
 
     def recording_step(dt, q, qd, qdd):
         step(dt, q, qd, qdd)
         if np.abs(qd).max() > 1e-6:  # moving
             errors.append(np.linalg.norm(dh.fk(np.asarray(q))[:3, 3] - dh.fk(cell.plant.q)[:3, 3]))
+        owned.append(cell.lock._is_owned())  # the controller's thread steps under the lock
 
     cell.plant.step = recording_step
     cell.scene.place(cube_at(-0.5, 0.03))
@@ -210,3 +220,4 @@ def test_mujoco_tracks_the_commanded_samples_within_2mm(cell):
                             cell.workspace, CFG)
     assert len(errors) > 500  # ticks of motion
     assert max(errors) < 0.002
+    assert all(owned)

@@ -4,7 +4,8 @@ real camera adapter reading the twin's D435 through the RealSense SDK.
 ``TwinCalibrationCell(world, arm, twin_camera, camera_cfg)``:
 
 - ``world``: the MuJoCo cell (a ``SimWorld`` built with
-  ``hal.sim.calibration_target.checkerboard_hook``), whose camera renders the frames;
+  ``hal.sim.calibration_target.checkerboard_hook``), whose camera renders the frames; on
+  ``robot=twin`` its state is read only under the twin's world lock (``TwinCell.lock``);
 - ``arm``: any :class:`~pushgrasp.hal.interfaces.Arm` that moves that world's UR5: on
   ``robot=twin`` the real adapter (``UR5Arm``) sending URScript to the twin's controller
   (:func:`twin_calibration_cell`); ``world.arm`` where no controller runs

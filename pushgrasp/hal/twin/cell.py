@@ -7,7 +7,11 @@ know it is a twin. The controller starts (binding its ports) when the cell is bu
 adapters connect on ``connect()``. ``.arm`` (:class:`UR5Arm`), ``.gripper`` (:class:`RG2Gripper`),
 ``.camera`` (:class:`RealSenseCamera` over the twin's software_device), ``.workspace``,
 ``.scene`` (:class:`~pushgrasp.hal.twin.scene.TwinScene`, the twin's side channel to its table),
-``.controller`` and ``.world`` (for tests and faults).
+``.controller`` and ``.world`` (for tests and faults), and ``.lock``: the one lock of the twin's
+MuJoCo world (the controller's), which the controller's thread holds through every tick and
+every reader elsewhere takes: the scene and the camera's state copy take it themselves; whoever
+reads ``.world`` or ``.plant`` holds it. ``check_lock=True`` (tests) makes an unlocked read of
+the world raise (``hal.twin.lock``).
 
 After a faulted action the workcell asks the scene to recover; the twin first brings the robot
 back as an operator would (:meth:`TwinCell.recover_robot`): the adapters reconnect if the
@@ -39,6 +43,7 @@ from pushgrasp.hal.sim.model import SpecHook
 from pushgrasp.hal.sim.world import SimWorld
 from pushgrasp.hal.twin.camera import StateCopyCamera, TwinCamera
 from pushgrasp.hal.twin.config import TwinConfig
+from pushgrasp.hal.twin.lock import check_world_lock
 from pushgrasp.hal.twin.plant import MujocoPlant
 from pushgrasp.hal.twin.scene import TwinScene
 
@@ -49,7 +54,7 @@ class TwinCell:
     """The MuJoCo cell behind a UR controller's protocols, driven by the real adapters."""
 
     def __init__(self, cfg: TwinConfig | None = None, seed: int = 0,
-                 spec_hook: SpecHook | None = None) -> None:
+                 spec_hook: SpecHook | None = None, check_lock: bool = False) -> None:
         self.cfg = cfg = cfg if cfg is not None else TwinConfig()
         self.world = SimWorld(cfg.sim, seed=seed, spec_hook=spec_hook)  # hook: e.g. the board
         g = cfg.real.gripper
@@ -82,8 +87,11 @@ class TwinCell:
         #: twin's true pose where that is "". The renders are of a copy of the MuJoCo state
         #: taken under the controller's lock: its loop waits for the copy, never for a render.
         self.devices = RealCell(self.real_cfg)
-        self.twin_camera = TwinCamera(StateCopyCamera(self.world, c.lock),
-                                      clock=lambda: c.timestamp)
+        with c.lock:  # the controller's thread steps the world from here on
+            if check_lock:  # any unlocked read of the world raises from here on (tests)
+                check_world_lock(self.world, c.lock)
+            copy_camera = StateCopyCamera(self.world, c.lock)
+        self.twin_camera = TwinCamera(copy_camera, clock=lambda: c.timestamp)
         # the controller's thread steps the world from here on: read it through the state copy,
         # taken under the controller's lock (an unlocked mj_forward beside its mj_step corrupts
         # MuJoCo's stack: "mj_copyDataVisual: ... stack is in use", or a segmentation fault)
@@ -97,6 +105,13 @@ class TwinCell:
         self.scene = TwinScene(self.world.scene, c, self.plant, self.recover_robot)
         # an app that only disconnects still stops the physics thread before MuJoCo unloads
         atexit.register(_close_at_exit, weakref.ref(self))
+
+    @property
+    def lock(self):
+        """The twin's world lock (the controller's, held through every tick): hold it around
+        any read or change of ``world`` or ``plant`` outside the controller's thread; ``scene``
+        and the camera take it themselves."""
+        return self.controller.lock
 
     @property
     def true_camera_pose(self):

@@ -3,7 +3,9 @@
 On the real cell a person clears or arranges the table; on the twin :class:`TwinScene` does it,
 never through the robot's protocols. It offers the workcell exactly what a simulated scene offers
 (``reset``, ``place``, ``recover``, object counts, lift watches), each call made under the
-controller's lock so the physics thread never steps a half-built model. A rebuild (``reset``,
+controller's lock so the physics thread never steps a half-built model; so is every attribute read
+(``objects``, ``settled``, ``world``: whoever then reads that world's state holds the lock too,
+``TwinCell.lock``). A rebuild (``reset``,
 ``place``, ``recover``) puts the arm at the simulation's ``home_q`` with the fingers open, as a
 person leaves the cell; the controller then holds the arm there (no program runs across it).
 
@@ -41,7 +43,8 @@ class TwinScene:
         return self._controller
 
     def __getattr__(self, name: str) -> Any:
-        value = getattr(self._scene, name)
+        with self._controller.lock:  # a property may read the world; a rebuild changes all
+            value = getattr(self._scene, name)
         if not callable(value):
             return value
 
