@@ -40,6 +40,7 @@ import numpy as np
 
 from pushgrasp.hal import camera_pose as hal_camera_pose
 from pushgrasp.hal.interfaces import CameraIntrinsics, RGBDFrame
+from pushgrasp.kinematics.rotations import rpy_matrix
 from pushgrasp.perception.config import (
     CalibrationConfig,
     GridConfig,
@@ -81,17 +82,6 @@ class CalibrationError(RuntimeError):
 # --------------------------------------------------------------------------------------------
 # Target geometry
 # --------------------------------------------------------------------------------------------
-
-
-def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
 
 
 def target_transform(target: TargetConfig) -> np.ndarray:

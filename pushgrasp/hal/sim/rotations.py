@@ -1,7 +1,8 @@
 """Rotations of the object library: extrinsic x-y-z Euler angles, rotation matrices and MuJoCo's
 (w, x, y, z) quaternions, and a uniformly random orientation.
 
-``euler = (rx, ry, rz)`` in radians, extrinsic x-y-z: ``R = Rz(rz) Ry(ry) Rx(rx)`` (the test-case
+``euler = (rx, ry, rz)`` in radians, extrinsic x-y-z: ``R = Rz(rz) Ry(ry) Rx(rx)``, the
+roll-pitch-yaw of ``kinematics.rotations`` (the test-case
 files' V-REP angles compose the other way round: ``testcases.vrep_euler_to_matrix``).
 """
 
@@ -13,17 +14,14 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from pushgrasp.kinematics.rotations import rpy_matrix
+
 
 def euler_to_matrix(euler: Sequence[float] | np.ndarray) -> np.ndarray:
-    """R = Rz(rz) @ Ry(ry) @ Rx(rx) for ``euler = (rx, ry, rz)`` in radians."""
+    """R = Rz(rz) @ Ry(ry) @ Rx(rx) for ``euler = (rx, ry, rz)`` in radians
+    (``kinematics.rotations.rpy_matrix``)."""
     rx, ry, rz = (float(a) for a in euler)
-    cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
-                              math.cos(rz), math.sin(rz))
-    return np.array([
-        [cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx],
-        [sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx],
-        [-sy, cy * sx, cy * cx],
-    ])
+    return rpy_matrix(rx, ry, rz)
 
 
 def matrix_to_euler(R: np.ndarray) -> tuple[float, float, float]:
