@@ -5,7 +5,13 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from pushgrasp.apps.build import build_workcell, load_scenario, scenario_name
-from pushgrasp.apps.config import CONFIG_MODULE, ScenarioConfig, ScenarioKind, register
+from pushgrasp.apps.config import (
+    CONFIG_MODULE,
+    ScenarioConfig,
+    ScenarioKind,
+    eval_config,
+    register,
+)
 from pushgrasp.hal.real import RG2Gripper, UR5Arm
 from pushgrasp.hal.sim import SimWorld
 
@@ -15,8 +21,8 @@ register()
 @pytest.fixture(scope="module")
 def cfgs():
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        yield {"sim": compose("eval", overrides=["checkpoint=x"]),
-               "real": compose("eval", overrides=["checkpoint=x", "robot=real"])}
+        yield {"sim": eval_config(compose("eval", overrides=["checkpoint=x"])),
+               "real": eval_config(compose("eval", overrides=["checkpoint=x", "robot=real"]))}
 
 
 def test_real_robot_is_a_config_change(cfgs):

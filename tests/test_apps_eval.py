@@ -244,25 +244,23 @@ def test_evaluation_sets_the_edge_first_rule_over_the_checkpoints_and_checks_it(
     """pushgrasp-eval edge_first_pixels=N / edge_first_bonus=B replace the checkpoint's agent
     settings (null keeps them); a bad value is refused naming the key as given."""
     import pytest
-    from omegaconf import OmegaConf
 
+    from pushgrasp.apps.config import EvalAppConfig
     from pushgrasp.apps.policy import with_selection_rule
     from pushgrasp.learning.config import AgentConfig
 
     saved = AgentConfig(action_mask="objects", edge_first_pixels=4)
-    keep = with_selection_rule(saved, OmegaConf.create({"edge_first_pixels": None,
-                                                        "edge_first_bonus": None}))
+    keep = with_selection_rule(saved, EvalAppConfig(edge_first_pixels=None, edge_first_bonus=None))
     assert keep is saved
-    new = with_selection_rule(saved, OmegaConf.create({"edge_first_pixels": 15,
-                                                       "edge_first_bonus": 0.3}))
+    new = with_selection_rule(saved, EvalAppConfig(edge_first_pixels=15, edge_first_bonus=0.3))
     assert (new.edge_first_pixels, new.edge_first_bonus, new.action_mask) == (15, 0.3, "objects")
     assert saved.edge_first_pixels == 4  # the loaded config itself is left alone
     with pytest.raises(ValueError, match="edge_first_bonus.*given to the evaluation"):
-        with_selection_rule(saved, OmegaConf.create({"edge_first_bonus": -1.0}))
-    skip = with_selection_rule(saved, OmegaConf.create({"no_change_skip_pixels": 2}))
+        with_selection_rule(saved, EvalAppConfig(edge_first_bonus=-1.0))
+    skip = with_selection_rule(saved, EvalAppConfig(no_change_skip_pixels=2))
     assert (skip.no_change_skip_pixels, skip.edge_first_pixels) == (2, 4)
     with pytest.raises(ValueError, match="no_change_skip_pixels.*given to the evaluation"):
-        with_selection_rule(saved, OmegaConf.create({"no_change_skip_pixels": -2}))
+        with_selection_rule(saved, EvalAppConfig(no_change_skip_pixels=-2))
 
 
 def test_online_policy_tells_the_selection_rules_how_an_action_went_and_forgets_at_each_run():

@@ -158,14 +158,14 @@ def test_report_names_the_robot_settings_an_evaluation_changed():
     backend."""
     from hydra import compose, initialize_config_module
 
-    from pushgrasp.apps.config import CONFIG_MODULE, register, robot_changed
+    from pushgrasp.apps.config import CONFIG_MODULE, eval_config, register, robot_changed
 
     register()
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        assert robot_changed(compose("eval")) == {}
-        assert robot_changed(compose("eval", overrides=["robot=real"])) == {}
-        slow = robot_changed(compose("eval", overrides=["robot.gripper.closing_speed=0.15",
-                                                        "robot.scene.out_margin=0.01"]))
+        assert robot_changed(eval_config(compose("eval")).robot) == {}
+        assert robot_changed(eval_config(compose("eval", overrides=["robot=real"])).robot) == {}
+        slow = robot_changed(eval_config(compose("eval", overrides=[
+            "robot.gripper.closing_speed=0.15", "robot.scene.out_margin=0.01"])).robot)
     assert slow == {"gripper.closing_speed": 0.15, "scene.out_margin": 0.01}
     text = markdown_report({}, {"robot": "sim", "robot_changed": slow})
     assert ("- robot: `sim` with `gripper.closing_speed=0.15`, `scene.out_margin=0.01` "
@@ -178,14 +178,20 @@ def test_report_names_the_selection_rule_and_workcell_settings_an_evaluation_set
     given to an evaluation are named in its report ("also set"); the defaults name nothing."""
     from hydra import compose, initialize_config_module
 
-    from pushgrasp.apps.config import CONFIG_MODULE, evaluation_settings_changed, register
+    from pushgrasp.apps.config import (
+        CONFIG_MODULE,
+        eval_config,
+        evaluation_settings_changed,
+        register,
+    )
 
     register()
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        assert evaluation_settings_changed(compose("eval", overrides=["preset=paper"])) == {}
-        given = evaluation_settings_changed(compose("eval", overrides=[
+        assert evaluation_settings_changed(eval_config(compose("eval", overrides=[
+            "preset=paper"]))) == {}
+        given = evaluation_settings_changed(eval_config(compose("eval", overrides=[
             "preset=paper", "edge_first_pixels=10", "no_change_skip_pixels=2",
-            "workcell.view_margin_pixels=12"]))
+            "workcell.view_margin_pixels=12"])))
     assert given == {"edge_first_pixels": 10, "no_change_skip_pixels": 2,
                      "workcell.view_margin_pixels": 12}
     text = markdown_report({}, {"settings_changed": given})

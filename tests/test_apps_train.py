@@ -25,11 +25,10 @@ def test_running_stats():
 
 def test_run_dir_choice(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    cfg = OmegaConf.create({"run_dir": None, "resume": False})
-    assert resolve_run_dir(cfg, "hydra/out") == "hydra/out"
-    assert resolve_run_dir(OmegaConf.create({"run_dir": "mine", "resume": True}), "x") == "mine"
+    assert resolve_run_dir(None, False, "hydra/out") == "hydra/out"
+    assert resolve_run_dir("mine", True, "x") == "mine"
     with pytest.raises(FileNotFoundError, match="resume=true"):
-        resolve_run_dir(OmegaConf.create({"run_dir": None, "resume": True}), "x")
+        resolve_run_dir(None, True, "x")
     for name in ("a", "b", "c"):
         os.makedirs(f"runs/train/{name}")
     (tmp_path / "runs/train/a/checkpoint.pt").write_bytes(b"x")
@@ -37,8 +36,7 @@ def test_run_dir_choice(tmp_path, monkeypatch):
     (tmp_path / "runs/train/b/checkpoint.pt").write_bytes(b"x")
     os.utime("runs/train/a", (time.time() - 100, time.time() - 100))
     assert latest_run() == os.path.join("runs", "train", "b")  # c has no checkpoint
-    assert resolve_run_dir(OmegaConf.create({"run_dir": None, "resume": True}), "x") == \
-        os.path.join("runs", "train", "b")
+    assert resolve_run_dir(None, True, "x") == os.path.join("runs", "train", "b")
 
 
 @pytest.fixture

@@ -27,7 +27,7 @@ DEPTH_ERROR = 1.02  # the harness camera reads every depth 2 % long
 
 def _cfg(*overrides: str):
     with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
-        return compose("calibrate", overrides=list(overrides))
+        return app.calibrate_config(compose("calibrate", overrides=list(overrides)))
 
 
 class HarnessCamera(Camera):

@@ -13,7 +13,7 @@ import torch
 from hydra import compose, initialize_config_module
 
 from pushgrasp.apps.build import build_workcell, workcell_factory
-from pushgrasp.apps.config import CONFIG_MODULE, register, to_objects
+from pushgrasp.apps.config import CONFIG_MODULE, register, train_config
 from pushgrasp.apps.plot import read_log
 from pushgrasp.apps.train import learning_config, run_train
 from pushgrasp.learning.config import TrainerConfig
@@ -35,10 +35,10 @@ def test_actors_zero_is_the_single_process_loop(tmp_path):
     """The app with trainer.actors=0 runs exactly the Trainer over one workcell (same seed)."""
     app_dir, direct_dir = tmp_path / "app", tmp_path / "direct"
     run_train(train_cfg(app_dir, "iterations=3", "seed=3", "trainer.actors=0"))
-    cfg = train_cfg(direct_dir, "iterations=3", "seed=3")
+    cfg = train_config(train_cfg(direct_dir, "iterations=3", "seed=3"))
     lc = learning_config(cfg, str(direct_dir))
-    perception = to_objects(cfg, "perception")["perception"]
-    cell = build_workcell(cfg, to_objects(cfg, "scenario")["scenario"], 3)
+    perception = cfg.perception
+    cell = build_workcell(cfg, cfg.scenario, 3)
     with cell:
         Trainer(lc, cell, normalization=perception.normalize, change=perception.change).run()
     a = read_log(str(app_dir / "log.jsonl"))
@@ -68,10 +68,10 @@ def test_two_actors_train_survive_a_kill_checkpoint_and_resume(tmp_path, ray_loc
     from pushgrasp.distributed.learner import ApeXTrainer
 
     run_dir = tmp_path / "run"
-    cfg = train_cfg(run_dir, "iterations=5", "trainer.actors=2", "trainer.checkpoint_every=2",
-                    "primitives=landing")
+    cfg = train_config(train_cfg(run_dir, "iterations=5", "trainer.actors=2",
+                                 "trainer.checkpoint_every=2", "primitives=landing"))
     lc = learning_config(cfg, str(run_dir))
-    perception = to_objects(cfg, "perception")["perception"]
+    perception = cfg.perception
     trainer = ApeXTrainer(lc, workcell_factory(cfg), RayConfig(),
                           LearnerConfig(publish_every=2), normalization=perception.normalize,
                           change=perception.change)
@@ -122,9 +122,9 @@ def test_actor_step_takes_the_learner_weights_and_labels_with_its_target(tmp_pat
     from pushgrasp.learning.agent import Agent
 
     monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(get=lambda box: box))
-    cfg = train_cfg(tmp_path, "iterations=1", "seed=0")
+    cfg = train_config(train_cfg(tmp_path, "iterations=1", "seed=0"))
     lc = learning_config(cfg, str(tmp_path))
-    perception = to_objects(cfg, "perception")["perception"]
+    perception = cfg.perception
     learner = Agent(lc.model, lc.agent, lc.ablation, perception.normalize, seed=5)
     learner.sync_target()  # target version 1
     actor = ExperienceActor(0, 0, lc, workcell_factory(cfg), perception.normalize,

@@ -21,7 +21,7 @@ from hydra import compose, initialize_config_module
 ray = pytest.importorskip("ray", reason="Ray is not installed: pip install "
                           "'pushgrasp[distributed]' to run the distributed tests")
 
-from pushgrasp.apps.config import CONFIG_MODULE, register, to_objects  # noqa: E402
+from pushgrasp.apps.config import CONFIG_MODULE, register, train_config  # noqa: E402
 
 register()
 
@@ -117,11 +117,11 @@ def test_actors_on_the_worker_node_are_replaced_on_the_head_when_it_goes(tmp_pat
     cluster, worker = two_nodes
     head_id = cluster.head_node.node_id
     run_dir = tmp_path / "run"
-    cfg = compose_app("train", [*TINY, f"run_dir={run_dir}", "iterations=4", "plot_every=0",
-                                "replay.capacity=16", "trainer.actors=2",
-                                "scenario.n_objects=3"])
+    cfg = train_config(compose_app("train", [*TINY, f"run_dir={run_dir}", "iterations=4",
+                                             "plot_every=0", "replay.capacity=16",
+                                             "trainer.actors=2", "scenario.n_objects=3"]))
     lc = learning_config(cfg, str(run_dir))
-    perception = to_objects(cfg, "perception")["perception"]
+    perception = cfg.perception
 
     @ray.remote(num_cpus=2)
     class Placeholder:

@@ -115,21 +115,20 @@ def test_eval_takes_a_shipped_policy_by_name_and_a_bad_name_lists_them(tmp_path)
     """``checkpoint=compact_seed0`` (or with ``.pt``) is the packaged file, wherever the
     evaluation runs from; a path that exists is kept as given; an unknown name is refused with
     the shipped names."""
-    from omegaconf import OmegaConf
-
+    from pushgrasp.apps.config import EvalAppConfig
     from pushgrasp.apps.eval import with_shipped_policy
     from pushgrasp.apps.policy import checkpoint_file
 
     shipped = shipped_policies()
     assert shipped["compact_seed0"] == shipped_policy_path()
     for given in ("compact_seed0", "compact_seed0.pt"):
-        cfg = with_shipped_policy(OmegaConf.create({"checkpoint": given}))
+        cfg = with_shipped_policy(EvalAppConfig(checkpoint=given))
         assert cfg.checkpoint == shipped_policy_path()
     local = tmp_path / "compact_seed0.pt"  # a user's own file of that name wins
     local.write_bytes(b"x")
-    kept = with_shipped_policy(OmegaConf.create({"checkpoint": str(local)}))
+    kept = with_shipped_policy(EvalAppConfig(checkpoint=str(local)))
     assert kept.checkpoint == str(local)
-    cfg = with_shipped_policy(OmegaConf.create({"checkpoint": "no_such_policy"}))
+    cfg = with_shipped_policy(EvalAppConfig(checkpoint="no_such_policy"))
     with pytest.raises(FileNotFoundError, match="name of a shipped policy .*compact_seed0"):
         checkpoint_file(str(cfg.checkpoint))
 

@@ -32,7 +32,7 @@ WARMUP = 2
 
 def _cfg(*overrides: str):
     with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
-        return compose("calibrate", overrides=list(overrides))
+        return app.calibrate_config(compose("calibrate", overrides=list(overrides)))
 
 
 def test_calibration_through_the_sdk_recovers_the_twins_true_pose(tmp_path, capsys):
@@ -112,11 +112,12 @@ def test_pushgrasp_calibrate_robot_twin_moves_the_board_over_urscript(tmp_path, 
 
     # the file is what a later robot=twin run reads
     from pushgrasp.apps.build import build_world
+    from pushgrasp.apps.config import eval_config
 
     with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
         eval_cfg = compose("eval", overrides=["robot=twin", f"robot.real.camera.pose_file={path}",
                                               "robot.real.camera.warmup_frames=1"])
-    twin = build_world(eval_cfg, seed=0)
+    twin = build_world(eval_config(eval_cfg).robot, seed=0)
     try:
         twin.camera.connect()
         np.testing.assert_allclose(twin.camera.pose, run.result.T_base_cam)

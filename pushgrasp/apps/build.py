@@ -1,7 +1,7 @@
-"""Build the workcell of an app from its composed config: ``robot=sim`` or ``robot=real``.
+"""Build the workcell of an app from its typed config: ``robot=sim``, ``twin`` or ``real``.
 
-The only place above ``hal/`` that knows which backend is in use: it reads the robot schema the
-config was merged into (``apps.config.robot_backend``), builds the devices, and hands them to
+The only place above ``hal/`` that knows which backend is in use: it reads the type of the
+config's robot section (``apps.config.backend_of``), builds the devices, and hands them to
 ``pushgrasp.workcell.Workcell``. Everything else (learning, evaluation) sees only the workcell.
 """
 
@@ -10,13 +10,52 @@ from __future__ import annotations
 import functools
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
-from pushgrasp.apps.config import ScenarioConfig, ScenarioKind, robot_backend, to_objects
-from pushgrasp.hal.interfaces import SceneSampler
-from pushgrasp.workcell import Workcell
+from pushgrasp.apps.config import (
+    RobotConfig,
+    ScenarioConfig,
+    ScenarioKind,
+    TrainAppConfig,
+    backend_of,
+)
+from pushgrasp.control.config import PrimitiveConfig
+from pushgrasp.hal.interfaces import Arm, Camera, Gripper, SceneSampler
+from pushgrasp.hal.real.config import RealConfig
+from pushgrasp.hal.sim.config import SimConfig
+from pushgrasp.hal.twin.config import TwinConfig
+from pushgrasp.perception.config import PerceptionConfig
+from pushgrasp.workcell import Workcell, WorkcellConfig
+from pushgrasp.workspace import Workspace
+
+
+class World(Protocol):
+    """The device bundle of one cell, as ``build_world`` returns it: ``SimWorld``, the twin's
+    ``TwinCell`` or the real ``RealCell`` (each also has ``scene``: None on the real cell)."""
+
+    @property
+    def arm(self) -> Arm: ...
+
+    @property
+    def gripper(self) -> Gripper: ...
+
+    @property
+    def camera(self) -> Camera: ...
+
+    @property
+    def workspace(self) -> Workspace: ...
+
+
+class CellConfig(Protocol):
+    """What a workcell is built from: the typed sections every app config holds
+    (``TrainAppConfig``, ``EvalAppConfig``)."""
+
+    robot: Any  # RobotConfig (the schemas say Any, see apps.config.RobotConfig)
+    workcell: WorkcellConfig
+    primitives: PrimitiveConfig
+    perception: PerceptionConfig
 
 # called with every workcell ``build_workcell`` makes, in this process: where a measurement tool
 # attaches its listeners (``Workcell.action_listeners``, ``SimWorld.motion_listeners``)
@@ -50,15 +89,15 @@ def scenario_name(scenario: ScenarioConfig) -> str:
     return str(scenario.name)
 
 
-def build_world(cfg: DictConfig, seed: int) -> Any:
-    """The device bundle of ``cfg.robot``: a ``SimWorld``, the digital twin or the real cell."""
-    backend = robot_backend(cfg)
-    robot = to_objects(cfg, "robot")["robot"]
-    if backend == "sim":
+def build_world(robot: RobotConfig, seed: int) -> World:
+    """The device bundle of the typed ``robot`` section: a ``SimWorld``, the digital twin or the
+    real cell."""
+    backend = backend_of(robot)
+    if isinstance(robot, SimConfig):
         from pushgrasp.hal.sim import SimWorld
 
         return SimWorld(robot, seed=seed)
-    if backend == "twin":
+    if isinstance(robot, TwinConfig):
         from pushgrasp.hal.twin.cell import TwinCell
 
         try:
@@ -68,6 +107,8 @@ def build_world(cfg: DictConfig, seed: int) -> Any:
                              "robot.script_port, robot.dashboard_port; 0: OS-chosen)") from None
     from pushgrasp.hal.real import RealCell
 
+    if not isinstance(robot, RealConfig):
+        raise ValueError(f"robot={backend}: no cell is built for this backend")
     return RealCell(robot)
 
 
@@ -93,45 +134,44 @@ def scene_sampler(scenario: ScenarioConfig) -> SceneSampler:
     return samplers.RandomDrop(n, shapes=shapes, resting=resting)
 
 
-def build_workcell(cfg: DictConfig, scenario: ScenarioConfig, seed: int,
-                   world: Any | None = None) -> Workcell:
+def build_workcell(cfg: CellConfig, scenario: ScenarioConfig, seed: int,
+                   world: World | None = None) -> Workcell:
     """A workcell for ``scenario`` over the robot of ``cfg`` (an existing ``world`` is reused)."""
     from pushgrasp.perception.heightmap import heightmaps
 
-    objs = to_objects(cfg, "workcell", "primitives", "perception")
-    world = world if world is not None else build_world(cfg, seed)
+    world = world if world is not None else build_world(cfg.robot, seed)
+    scene = getattr(world, "scene", None)  # the simulated scene; None on the real cell
     n_objects = max(int(scenario.n_objects), 1)
     if scenario.kind == ScenarioKind.testcase:
-        if getattr(world, "scene", None) is None:
+        if scene is None:
             raise ValueError(f"scenario {scenario.name!r} loads a test case, which needs the "
                              f"simulation (robot=sim); on the real robot arrange it by hand and "
                              f"use a random scenario")
     elif scenario.kind == ScenarioKind.testcase_dir:
         raise ValueError(f"scenario {scenario.name!r} is a folder of test cases: only "
                          f"pushgrasp-eval runs it (one row per file); train on scenario=train")
-    if scenario.border_share and getattr(world, "scene", None) is None:
+    if scenario.border_share and scene is None:
         raise ValueError(f"scenario {scenario.name!r} sets border_share={scenario.border_share}, "
                          f"which drops objects in the simulation (robot=sim); on the real robot "
                          f"place them by hand and leave scenario.border_share at 0")
-    if scenario.layout != "drop" and getattr(world, "scene", None) is None:
+    if scenario.layout != "drop" and scene is None:
         raise ValueError(f"scenario {scenario.name!r} sets layout={scenario.layout}, which "
                          f"places objects in the simulation (robot=sim); on the real robot "
                          f"pack them by hand and leave scenario.layout=drop")
     if scenario.kind == ScenarioKind.random and (scenario.shapes != "blocks"
                                                  or scenario.orientation != "random"):
-        if getattr(world, "scene", None) is None:
+        if scene is None:
             raise ValueError(f"scenario {scenario.name!r} drops {scenario.shapes} objects "
                              f"({scenario.orientation} orientations), which needs the simulation "
                              f"(robot=sim); on the real robot spread the objects by hand with "
                              f"scenario.shapes=blocks scenario.orientation=random")
-    scene = getattr(world, "scene", None)
-    fill = objs["perception"].heightmap.fill
-    cell = Workcell(world.arm, world.gripper, world.camera, world.workspace, objs["primitives"],
-                    objs["workcell"], scene=scene,
+    fill = cfg.perception.heightmap.fill
+    cell = Workcell(world.arm, world.gripper, world.camera, world.workspace, cfg.primitives,
+                    cfg.workcell, scene=scene,
                     sampler=scene_sampler(scenario) if scene is not None else None,
                     n_objects=n_objects, seed=seed,
                     heightmap_fn=functools.partial(heightmaps, fill=fill),
-                    manual_reset=input if robot_backend(cfg) == "real" else None)
+                    manual_reset=input if backend_of(cfg.robot) == "real" else None)
     for hook in WORKCELL_HOOKS:
         hook(cell)
     return cell
@@ -147,7 +187,11 @@ def load_scenario(name: str) -> ScenarioConfig:
                          f"{sorted(available_scenarios())})")
     node = OmegaConf.merge(OmegaConf.structured(ScenarioConfig),
                            OmegaConf.create(path.read_text()))
-    return OmegaConf.to_object(node)
+    scenario = OmegaConf.to_object(node)
+    if not isinstance(scenario, ScenarioConfig):
+        raise TypeError(f"conf/scenario/{name}.yaml gave {type(scenario).__name__}, not a "
+                        f"ScenarioConfig")
+    return scenario
 
 
 def available_scenarios() -> list[str]:
@@ -157,16 +201,14 @@ def available_scenarios() -> list[str]:
     return group_options("scenario")
 
 
-def workcell_factory(cfg: DictConfig) -> functools.partial:
+def workcell_factory(cfg: TrainAppConfig) -> functools.partial:
     """A picklable ``seed -> Workcell`` for the scenario of ``cfg`` (for Ray actors, which build
     their own workcell in their own process)."""
-    if robot_backend(cfg) != "sim":
+    if backend_of(cfg.robot) != "sim":
         raise ValueError("trainer.actors > 0 simulates one workcell per actor: it needs "
                          "robot=sim (train a real robot with trainer.actors=0)")
-    resolved = cfg.copy()
-    OmegaConf.resolve(resolved)
-    return functools.partial(_workcell_for_seed, resolved)
+    return functools.partial(_workcell_for_seed, cfg)
 
 
-def _workcell_for_seed(cfg: DictConfig, seed: int) -> Workcell:
-    return build_workcell(cfg, to_objects(cfg, "scenario")["scenario"], seed)
+def _workcell_for_seed(cfg: TrainAppConfig, seed: int) -> Workcell:
+    return build_workcell(cfg, cfg.scenario, seed)

@@ -34,7 +34,10 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig
 
 from pushgrasp.apps.cli import UserError, hydra_app
-from pushgrasp.apps.config import register, robot_backend, to_objects
+from pushgrasp.apps.config import backend_of, register, typed
+from pushgrasp.hal.real import RealCell
+from pushgrasp.hal.real.camera import RealSenseCamera
+from pushgrasp.hal.real.config import RealConfig
 from pushgrasp.perception.calibration import (
     CalibrationError,
     CalibrationRun,
@@ -46,8 +49,8 @@ from pushgrasp.perception.calibration import (
 )
 from pushgrasp.perception.config import CalibrationConfig
 
-__all__ = ["CalibrateAppConfig", "build_calibration_world", "run_calibration", "true_camera_pose",
-           "main"]
+__all__ = ["CalibrateAppConfig", "calibrate_config", "build_calibration_world", "run_calibration",
+           "true_camera_pose", "main"]
 
 POSE_FILE = "camera_pose.json"
 
@@ -63,6 +66,22 @@ class CalibrateAppConfig(CalibrationConfig):
     verbose: bool = False  # a user's mistake shows its traceback too
 
 
+class RealCalibrationCell(RealCell):
+    """The real cell whose camera measures in its own frame: an old pose file is never
+    applied; its pose, where one exists, only aims the board (``camera_pose_known``)
+    when ``initial_position`` is not given."""
+
+    def __init__(self, robot: RealConfig) -> None:
+        super().__init__(robot)
+        try:
+            previous, _ = load_camera_pose(robot.camera.pose_file)
+        except (FileNotFoundError, ValueError):
+            previous = None
+        self.camera = RealSenseCamera(robot.camera, T_base_cam=np.eye(4) if previous is None
+                                      else previous)
+        self.camera_pose_known = previous is not None
+
+
 def _register() -> None:
     register()
     ConfigStore.instance().store(name="calibrate_schema", node=CalibrateAppConfig)
@@ -71,19 +90,25 @@ def _register() -> None:
 _register()
 
 
-def calibration_config(cfg: DictConfig) -> CalibrationConfig:
-    """The calibration sections of a composed app config, as dataclasses."""
-    objs = to_objects(cfg, "target", "grid", "measure", "solver", "motion")
-    return CalibrationConfig(**objs)
+def calibrate_config(cfg: DictConfig) -> CalibrateAppConfig:
+    """The composed ``pushgrasp-calibrate`` config, typed once at the app's entry
+    (``config.typed``: each section validated)."""
+    return typed(cfg, CalibrateAppConfig)
 
 
-def build_calibration_world(cfg: DictConfig, calib: CalibrationConfig | None = None):
+def calibration_config(cfg: CalibrateAppConfig) -> CalibrationConfig:
+    """The calibration sections of the app config."""
+    return CalibrationConfig(target=cfg.target, grid=cfg.grid, measure=cfg.measure,
+                             solver=cfg.solver, motion=cfg.motion)
+
+
+def build_calibration_world(cfg: CalibrateAppConfig, calib: CalibrationConfig | None = None):
     """The robot of ``cfg.robot``; in the simulation and on the twin with the board mounted on
     the gripper of the MuJoCo cell (on the twin the board is moved over URScript and seen
     through the RealSense SDK: ``hal.twin.calibration``)."""
     calib = calib or calibration_config(cfg)
-    robot = to_objects(cfg, "robot")["robot"]
-    backend = robot_backend(cfg)
+    robot = cfg.robot
+    backend = backend_of(robot)
     if backend in ("sim", "twin"):
         from pushgrasp.hal.sim.calibration_target import BoardGeometry, checkerboard_hook
 
@@ -105,27 +130,16 @@ def build_calibration_world(cfg: DictConfig, calib: CalibrationConfig | None = N
         from pushgrasp.hal.sim.world import SimWorld
 
         return SimWorld(robot, seed=int(cfg.seed), spec_hook=hook)
-    from pushgrasp.hal.real import RealCell
-    from pushgrasp.hal.real.camera import RealSenseCamera
-
-    cell = RealCell(robot)
-    # Measure in the camera's own frame: never depend on (or apply) an old pose file. Its pose,
-    # where one exists, only serves to aim the board when initial_position is not given.
-    try:
-        previous, _ = load_camera_pose(robot.camera.pose_file)
-    except (FileNotFoundError, ValueError):
-        previous = None
-    cell.camera = RealSenseCamera(robot.camera, T_base_cam=np.eye(4) if previous is None
-                                  else previous)
-    cell.camera_pose_known = previous is not None
-    return cell
+    if not isinstance(robot, RealConfig):
+        raise ValueError(f"robot={backend}: no calibration cell is built for this backend")
+    return RealCalibrationCell(robot)
 
 
 def _warn(msg: str) -> None:
     print(f"[calibrate] warning: {msg}", file=sys.stderr)
 
 
-def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | None = None,
+def run_calibration(cfg: CalibrateAppConfig, world: Any | None = None, camera: Any | None = None,
                     log=print) -> tuple[CalibrationRun, str]:
     """Collect, solve, report and write; returns the run and the pose file's path.
 
@@ -135,8 +149,8 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
     from pushgrasp.control.motion import move_joints
 
     calib = calibration_config(cfg)
-    world = world if world is not None else build_calibration_world(cfg, calib)
-    arm, cam = world.arm, camera if camera is not None else world.camera
+    cell = world if world is not None else build_calibration_world(cfg, calib)
+    arm, cam = cell.arm, camera if camera is not None else cell.camera
     motion = PrimitiveConfig(joint_velocity=calib.motion.max_velocity,
                              joint_acceleration=calib.motion.max_acceleration,
                              joint_jerk=calib.motion.max_jerk)
@@ -146,7 +160,7 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
             if guess.shape != (3,):
                 raise ValueError(f"initial_position needs 3 values (x, y, z in m), got "
                                  f"{list(cfg.initial_position)}")
-        elif getattr(world, "camera_pose_known", True):
+        elif getattr(cell, "camera_pose_known", True):
             guess = np.asarray(cam.pose, dtype=float)[:3, 3]
         else:
             raise ValueError("no camera pose to aim the board at (no earlier pose file): give "
@@ -159,9 +173,9 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
             move_joints(arm, np.asarray(motion.home_joints), motion)
     log("[calibrate] residuals |p_base - T_base_cam(s p_cam)|:")
     log(run.report())
-    extra = {"robot": robot_backend(cfg), "n_planned": len(run.correspondences),
+    extra = {"robot": backend_of(cfg.robot), "n_planned": len(run.correspondences),
              "n_skipped": sum(1 for c in run.correspondences if c.skipped)}
-    truth = true_camera_pose(world)
+    truth = true_camera_pose(cell)
     if truth is not None:
         dist, angle = pose_error(run.result.T_base_cam, truth)
         extra["error_vs_true_pose"] = {"translation_m": dist, "rotation_deg": angle}
@@ -176,9 +190,9 @@ def run_calibration(cfg: DictConfig, world: Any | None = None, camera: Any | Non
     return run, path
 
 
-def pose_file_key(cfg: DictConfig) -> str:
+def pose_file_key(cfg: CalibrateAppConfig) -> str:
     """The override that points a later run's camera at the pose file."""
-    return ("robot.real.camera.pose_file" if robot_backend(cfg) == "twin"
+    return ("robot.real.camera.pose_file" if backend_of(cfg.robot) == "twin"
             else "robot.camera.pose_file")
 
 
@@ -191,7 +205,7 @@ def true_camera_pose(world: Any) -> np.ndarray | None:
     return None if truth is None else np.asarray(truth, dtype=float)
 
 
-def output_path(cfg: DictConfig) -> str:
+def output_path(cfg: CalibrateAppConfig) -> str:
     """``output``, or ``camera_pose.json`` in Hydra's output directory of this run."""
     if cfg.output:
         return str(cfg.output)
@@ -199,8 +213,9 @@ def output_path(cfg: DictConfig) -> str:
     from omegaconf import OmegaConf
 
     # composed configs (tests, other apps' compose) leave HydraConfig set but without a run
-    out = (OmegaConf.select(HydraConfig.get(), "runtime.output_dir", default=None,
-                            throw_on_missing=False) if HydraConfig.initialized() else None)
+    hydra_cfg: Any = HydraConfig.get() if HydraConfig.initialized() else None  # a DictConfig
+    out = (OmegaConf.select(hydra_cfg, "runtime.output_dir", default=None,
+                            throw_on_missing=False) if hydra_cfg is not None else None)
     if not out:
         raise ValueError("output is not set and there is no Hydra output directory: give "
                          "output=<path of the pose file>")
@@ -208,16 +223,18 @@ def output_path(cfg: DictConfig) -> str:
 
 
 @hydra_app("pushgrasp-calibrate", "calibrate")
-def main(cfg: DictConfig) -> None:
+def main(composed: DictConfig) -> None:
     world = None
     try:
+        cfg = calibrate_config(composed)
         world = build_calibration_world(cfg)
         run_calibration(cfg, world=world)
     except (CalibrationError, ValueError) as exc:
         raise UserError(f"calibration failed, nothing written: {exc}") from exc
     finally:
-        if world is not None and hasattr(world, "close"):
-            world.close()  # the twin's controller
+        close = getattr(world, "close", None)  # the twin's controller
+        if callable(close):
+            close()
 
 
 if __name__ == "__main__":

@@ -13,8 +13,10 @@ defaults list, and pick the robot's schema by interpolating the robot choice::
 so every yaml value and every command-line override is merged into a typed dataclass: an unknown
 key or a value of the wrong type fails at start-up, before anything runs, with Hydra's message
 naming the key (``Could not override 'robot.foo'``, ``Error merging override iterations=abc``).
-Checks that a type cannot express (a range, a file that must exist) run when the apps turn the
-composed config into the dataclasses (:func:`to_objects`), whose ``__post_init__`` validate and
+Each app then turns its composed ``DictConfig`` into its schema's dataclass once, at its entry
+(:func:`typed`: ``eval_config``, ``train_config``), and passes only typed configs on: no module
+below the apps takes a ``DictConfig``. Checks that a type cannot express (a range, a file that
+must exist) run in that conversion, in the sections' ``__post_init__`` and ``validate``, and
 name the key too.
 
 The configs are found with ``config_path="pkg://pushgrasp.conf"`` (``CONFIG_MODULE``), which
@@ -23,9 +25,10 @@ works for editable and wheel installs alike.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any
+from typing import Any, TypeAlias, TypeVar
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
@@ -49,6 +52,9 @@ CONFIG_MODULE = "pushgrasp.conf"
 CONFIG_PATH = "pkg://pushgrasp.conf"
 
 ROBOT_SCHEMAS: dict[str, type] = {"sim": SimConfig, "real": RealConfig, "twin": TwinConfig}
+# the typed ``robot`` section of an app config (the schema says Any: OmegaConf has no unions of
+# dataclasses; the schema/robot interpolation picks one)
+RobotConfig: TypeAlias = SimConfig | RealConfig | TwinConfig
 
 
 SCENARIO_SHAPE_SETS = ("blocks", "novel", "heldout", "toys", "mixed")  # hal.sim.shapes.SHAPE_SETS
@@ -272,29 +278,49 @@ def changed_leaves(given: dict[str, Any], default: dict[str, Any]) -> dict[str, 
     return {k: v for k, v in flat_keys(given).items() if base.get(k, object()) != v}
 
 
-def robot_changed(cfg: DictConfig) -> dict[str, Any]:
-    """The ``robot.*`` keys of a composed app config whose value differs from its backend's
-    shipped preset (``conf/robot/sim.yaml`` or ``real.yaml`` over its schema): what a report
-    must name beside the primitives for the run to be reproduced."""
+def plain(obj: Any) -> Any:
+    """A config dataclass (or value) as plain dicts, lists and enum names: what reports and
+    run logs write."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out: Any = OmegaConf.to_container(OmegaConf.structured(obj), resolve=True,
+                                          enum_to_str=True)
+        return out
+    return obj
+
+
+def robot_changed(robot: RobotConfig) -> dict[str, Any]:
+    """The keys of the typed ``robot`` section of an app config whose value differs from its
+    backend's shipped preset (``conf/robot/sim.yaml`` or ``real.yaml`` over its schema): what a
+    report must name beside the primitives for the run to be reproduced."""
     from importlib import resources
 
-    backend = robot_backend(cfg)
+    backend = backend_of(robot)
     text = resources.files(CONFIG_MODULE).joinpath("robot", f"{backend}.yaml").read_text()
     preset = OmegaConf.merge(OmegaConf.structured(ROBOT_SCHEMAS[backend]),
                              OmegaConf.create(text))
-    return changed_leaves(OmegaConf.to_container(cfg.robot, resolve=True, enum_to_str=True),
-                          OmegaConf.to_container(preset, resolve=True, enum_to_str=True))
+    shipped = OmegaConf.to_container(preset, resolve=True, enum_to_str=True)
+    if not isinstance(shipped, dict):
+        raise TypeError(f"conf/robot/{backend}.yaml must hold a mapping")
+    return changed_leaves(plain(robot), {str(k): v for k, v in shipped.items()})
 
 
-def evaluation_settings_changed(cfg: DictConfig) -> dict[str, Any]:
+def evaluation_settings_changed(cfg: EvalAppConfig) -> dict[str, Any]:
     """The selection rules an evaluation gives (``SELECTION_RULES``, not null) and
     its ``workcell.*`` keys that differ from the defaults: what a report must name, beside the
     robot and the primitives, for the run to be reproduced."""
-    out = {k: cfg.get(k) for k in SELECTION_RULES if cfg.get(k) is not None}
-    changed = changed_leaves(OmegaConf.to_container(cfg.workcell, resolve=True),
-                             OmegaConf.to_container(OmegaConf.structured(WorkcellConfig)))
+    out = {k: getattr(cfg, k) for k in SELECTION_RULES if getattr(cfg, k) is not None}
+    changed = changed_leaves(plain(cfg.workcell), plain(WorkcellConfig()))
     out.update({f"workcell.{k}": v for k, v in changed.items()})
     return out
+
+
+def backend_of(robot: RobotConfig) -> str:
+    """``"sim"``, ``"real"`` or ``"twin"``: the backend of a typed ``robot`` section."""
+    for name, schema in ROBOT_SCHEMAS.items():
+        if type(robot) is schema:
+            return name
+    raise ValueError(f"robot config of type {type(robot).__name__} matches no robot schema "
+                     f"{list(ROBOT_SCHEMAS)}")
 
 
 def robot_backend(cfg: DictConfig) -> str:
@@ -307,19 +333,44 @@ def robot_backend(cfg: DictConfig) -> str:
     raise ValueError(f"robot config of type {typ} matches no robot schema {list(ROBOT_SCHEMAS)}")
 
 
+def section(node: Any, key: str) -> Any:
+    """One section of a composed config as its dataclass (``__post_init__`` and ``validate``
+    run), a list as a list, a value as itself; a failed check names the section."""
+    try:
+        obj: Any = OmegaConf.to_object(node) if OmegaConf.is_config(node) else node
+        if hasattr(obj, "validate"):
+            obj.validate()
+        return obj
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"config section {key!r} is invalid: {exc}") from exc
+
+
 def to_objects(cfg: DictConfig, *keys: str) -> dict[str, Any]:
     """Instantiate the dataclasses of ``keys`` (running their validation), keyed by name."""
     out = {}
     for key in keys:
         node = OmegaConf.select(cfg, key)
-        if node is None:
-            out[key] = None
-            continue
-        try:
-            obj = OmegaConf.to_object(node) if isinstance(node, DictConfig) else node
-            if hasattr(obj, "validate"):
-                obj.validate()
-            out[key] = obj
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"config section {key!r} is invalid: {exc}") from exc
+        out[key] = None if node is None else section(node, key)
     return out
+
+
+AppConfig = TypeVar("AppConfig")
+
+
+def typed(cfg: DictConfig, schema: type[AppConfig]) -> AppConfig:
+    """The composed config of an app as its schema's dataclass (``TrainAppConfig``, ...), each
+    section converted and validated by :func:`to_objects`: what the app passes on."""
+    if not dataclasses.is_dataclass(schema):
+        raise TypeError(f"{schema!r} is not a config dataclass")
+    names = [f.name for f in dataclasses.fields(schema) if f.init]
+    return schema(**to_objects(cfg, *names))
+
+
+def eval_config(cfg: DictConfig) -> EvalAppConfig:
+    """The composed ``pushgrasp-eval`` config, typed (:func:`typed`)."""
+    return typed(cfg, EvalAppConfig)
+
+
+def train_config(cfg: DictConfig) -> TrainAppConfig:
+    """The composed ``pushgrasp-train`` config, typed (:func:`typed`)."""
+    return typed(cfg, TrainAppConfig)

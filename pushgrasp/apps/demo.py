@@ -22,7 +22,7 @@ from hydra import compose
 from omegaconf import DictConfig
 
 from pushgrasp.apps.cli import exit_on_user_error
-from pushgrasp.apps.config import CONFIG_PATH, register
+from pushgrasp.apps.config import CONFIG_PATH, DemoAppConfig, register, typed
 
 register()
 
@@ -48,7 +48,7 @@ def frame_strip(mp4: str, out: str, n: int = 6, height: int = 240) -> str | None
     return out
 
 
-def run_demo(cfg: DictConfig, out_dir: str) -> dict[str, str]:
+def run_demo(cfg: DemoAppConfig, out_dir: str) -> dict[str, str]:
     """Evaluate the shipped policy, then train briefly; return the paths written."""
     from pushgrasp.apps.eval import run_eval, safe_name
     from pushgrasp.apps.train import run_train
@@ -83,9 +83,10 @@ def run_demo(cfg: DictConfig, out_dir: str) -> dict[str, str]:
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="demo")
-def main(cfg: DictConfig) -> None:
+def main(composed: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
 
+    cfg = exit_on_user_error("make demo", typed, composed, DemoAppConfig)
     out = str(cfg.output_dir) if cfg.output_dir else HydraConfig.get().runtime.output_dir
     exit_on_user_error("make demo", run_demo, cfg, out)
 

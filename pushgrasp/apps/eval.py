@@ -64,12 +64,16 @@ from pushgrasp.apps.cli import exit_on_user_error, hydra_app
 from pushgrasp.apps.config import (
     CONFIG_MODULE,
     PRESET_KEYS,
+    EvalAppConfig,
+    ScenarioConfig,
+    backend_of,
     changed_leaves,
+    eval_config,
     evaluation_settings_changed,
+    plain,
     register,
-    robot_backend,
     robot_changed,
-    to_objects,
+    section,
 )
 from pushgrasp.apps.policy import Decision, Policy, greedy_policy
 from pushgrasp.apps.report import (
@@ -213,11 +217,11 @@ def run_episode(workcell: Workcell, policy: Policy, change_fn: Callable[[Any, An
     return rows, n_objects
 
 
-def _change_fn(cfg: DictConfig) -> Callable[[Any, Any, bool], bool]:
+def _change_fn(cfg: EvalAppConfig) -> Callable[[Any, Any, bool], bool]:
     """A push's success (eq. 45): an executed action after which the heightmaps differ."""
     from pushgrasp.perception.change import change_detected
 
-    change_cfg = to_objects(cfg, "perception")["perception"].change
+    change_cfg = cfg.perception.change
 
     def change_fn(prev, cur, executed: bool) -> bool:
         return executed and bool(change_detected(prev, cur, change_cfg))
@@ -236,7 +240,7 @@ class RunRecord:
     first_qmap: np.ndarray | None = None  # logger.qmap_images: the first decision's Q map
 
 
-def start_run(cfg: DictConfig, cell: Workcell, base_case: list | None,
+def start_run(cfg: EvalAppConfig, cell: Workcell, base_case: list | None,
               rng: np.random.Generator) -> None:
     """Reset ``cell`` to the start of a run drawn from ``rng``: the test case ``base_case``
     jittered (``testcase_jitter_*``), or a drop of random blocks (also the environment's
@@ -248,7 +252,8 @@ def start_run(cfg: DictConfig, cell: Workcell, base_case: list | None,
     cell.reset()
 
 
-def evaluate_run(cfg: DictConfig, cell: Workcell, base_case: list | None, sc: Any, name: str,
+def evaluate_run(cfg: EvalAppConfig, cell: Workcell, base_case: list | None, sc: ScenarioConfig,
+                 name: str,
                  run: int, policy: Policy, change_fn: Callable) -> RunRecord:
     """Run ``run`` of a scenario, from its seed ``(seed, run)`` alone: the same episode in any
     process, after any earlier run."""
@@ -285,9 +290,10 @@ class EvalRunner:
     """``(scenario index, run) -> RunRecord`` over a world of its own: the job of one Ray worker
     of ``workers=N`` (built once per worker, in the worker's process)."""
 
-    def __init__(self, cfg: DictConfig, scenarios: list, policy: Policy) -> None:
+    def __init__(self, cfg: EvalAppConfig, scenarios: list[ScenarioConfig],
+                 policy: Policy) -> None:
         self.cfg, self.scenarios, self.policy = cfg, scenarios, policy
-        self.world = build_world(cfg, int(cfg.seed))
+        self.world = build_world(cfg.robot, int(cfg.seed))
         self.change_fn = _change_fn(cfg)
         self.cells: dict[int, tuple[Workcell, list | None]] = {}
 
@@ -303,15 +309,15 @@ class EvalRunner:
                             self.change_fn)
 
 
-def _model_name(cfg: DictConfig, policy: Policy) -> str:
+def _model_name(cfg: EvalAppConfig, policy: Policy) -> str:
     """The preset the policy's networks were built from (a policy file carries its own)."""
     agent = getattr(policy, "agent", None)
     if agent is not None and hasattr(agent, "model_cfg"):
         return str(agent.model_cfg.name)
-    return str(OmegaConf.select(cfg, "model.name"))
+    return str(cfg.model.name)
 
 
-def evaluate(cfg: DictConfig, policy: Policy, out_dir: str,
+def evaluate(cfg: EvalAppConfig, policy: Policy, out_dir: str,
              preset: dict[str, Any] | None = None) -> dict[str, str]:
     """Run every scenario of ``cfg``, write the episode log and the report; return the paths.
 
@@ -325,11 +331,11 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str,
         raise ValueError(f"runs and max_actions must be >= 1, got runs={cfg.runs}, "
                          f"max_actions={cfg.max_actions}")
     if cfg.scenario is not None:
-        scenarios = expand_scenario(to_objects(cfg, "scenario")["scenario"])
+        scenarios = expand_scenario(cfg.scenario)
     else:
         scenarios = [s for n in cfg.scenarios for s in expand_scenario(load_scenario(str(n)))]
     runs = int(cfg.runs)
-    primitives = OmegaConf.to_container(cfg.primitives, resolve=True)
+    primitives = plain(cfg.primitives)
     unlike = primitives_unlike_training(str(cfg.checkpoint), primitives) if cfg.checkpoint else {}
     if unlike:
         print("[eval] note: evaluated with primitives the policy was not trained with: "
@@ -338,12 +344,10 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str,
     if int(cfg.workers) > 0:
         from pushgrasp.distributed.evaluation import WorkerPool
 
-        resolved = cfg.copy()
-        OmegaConf.resolve(resolved)
-        pool = WorkerPool(functools.partial(EvalRunner, resolved, scenarios, policy),
-                          int(cfg.workers), to_objects(cfg, "ray")["ray"])
+        pool = WorkerPool(functools.partial(EvalRunner, cfg, scenarios, policy),
+                          int(cfg.workers), cfg.ray)
     else:
-        world = build_world(cfg, int(cfg.seed))  # one world for every scenario (building costs s)
+        world = build_world(cfg.robot, int(cfg.seed))  # one world for every scenario
     change_fn = _change_fn(cfg)
     board = EvaluationBoard(out_dir, checkpoint_iterations(str(cfg.checkpoint))
                             if cfg.checkpoint else None) if cfg.logger.tensorboard else None
@@ -372,15 +376,16 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str,
             board.close()
         if cell is not None:
             cell.disconnect()
-        if world is not None and hasattr(world, "close"):
-            world.close()  # robot=twin: stop the controller's threads and free its ports
+        close = getattr(world, "close", None)  # robot=twin: the controller's threads, ports
+        if callable(close):
+            close()
         if pool is not None:
             pool.close()
     meta = {**({"preset": preset} if preset else {}),
             "checkpoint": os.path.abspath(str(cfg.checkpoint)),
             "training_iterations": checkpoint_iterations(str(cfg.checkpoint)),
             "fine_tuned_from": fine_tuned_from(str(cfg.checkpoint)),
-            "robot": robot_backend(cfg), "robot_changed": robot_changed(cfg),
+            "robot": backend_of(cfg.robot), "robot_changed": robot_changed(cfg.robot),
             "model": _model_name(cfg, policy), "runs_per_scenario": int(cfg.runs),
             "learn_online": bool(cfg.learn_online), "seed": int(cfg.seed),
             "primitives_changed": primitives_changed(primitives),
@@ -394,7 +399,7 @@ def evaluate(cfg: DictConfig, policy: Policy, out_dir: str,
     return paths
 
 
-def _collect(cfg: DictConfig, records: Iterable[RunRecord], name: str, out_dir: str,
+def _collect(cfg: EvalAppConfig, records: Iterable[RunRecord], name: str, out_dir: str,
              log: JsonlWriter, images: list[str], board: EvaluationBoard | None = None) -> list:
     """Log and summarise a scenario's runs in order; Q-map PNGs and the video come from run 0."""
     results, frames = [], []
@@ -437,7 +442,7 @@ def jittered(specs: list, rng: np.random.Generator, position: float, yaw: float)
     return out
 
 
-def _progress(cfg: DictConfig, total: int, name: str):
+def _progress(cfg: EvalAppConfig, total: int, name: str):
     if not cfg.progress:
         return None
     from tqdm import tqdm
@@ -445,7 +450,7 @@ def _progress(cfg: DictConfig, total: int, name: str):
     return tqdm(total=total, desc=f"eval {name}", unit="run", file=sys.stderr)
 
 
-def with_shipped_policy(cfg: DictConfig) -> DictConfig:
+def with_shipped_policy(cfg: EvalAppConfig) -> EvalAppConfig:
     """``cfg`` with ``checkpoint`` set to the shipped policy when none was given, and to the
     packaged file when it names a shipped policy (``compact_seed0_border``) rather than a path
     that exists."""
@@ -457,18 +462,14 @@ def with_shipped_policy(cfg: DictConfig) -> DictConfig:
         if path == given:
             return cfg
         print(f"[eval] checkpoint={given}: the shipped policy {path}")
-        cfg = cfg.copy()
-        cfg.checkpoint = path
-        return cfg
+        return dataclasses.replace(cfg, checkpoint=path)
 
     path = shipped_policy_path()
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no checkpoint given and no shipped policy at {path}; give "
                                 "checkpoint=<run dir, checkpoint.pt or policy file>")
     print(f"[eval] no checkpoint given: evaluating the shipped policy {path}")
-    cfg = cfg.copy()
-    cfg.checkpoint = path
-    return cfg
+    return dataclasses.replace(cfg, checkpoint=path)
 
 
 def checkpoint_iterations(path: str) -> int | None:
@@ -511,7 +512,7 @@ def fine_tuned_from(path: str) -> dict[str, Any] | None:
     return {"init_weights": init, "init_iterations": before}
 
 
-def merged_model_config(cfg: DictConfig) -> DictConfig:
+def merged_model_config(cfg: EvalAppConfig) -> EvalAppConfig:
     """``cfg`` with the model section of the checkpoint's training run, when asked and found."""
     if not cfg.model_from_checkpoint:
         return cfg
@@ -519,29 +520,29 @@ def merged_model_config(cfg: DictConfig) -> DictConfig:
     if run_cfg is None:
         return cfg
     trained = OmegaConf.load(run_cfg)
-    if "model" in trained:
-        cfg = cfg.copy()
-        OmegaConf.update(cfg, "model", trained.model, merge=True)
-    return cfg
+    if "model" not in trained:
+        return cfg
+    model = OmegaConf.merge(OmegaConf.structured(cfg.model), trained.model)
+    return dataclasses.replace(cfg, model=section(model, "model"))
 
 
-def compose_preset(name: str) -> DictConfig:
-    """The eval config that ``preset=<name>`` alone composes (no other override)."""
+def compose_preset(name: str) -> EvalAppConfig:
+    """The eval config that ``preset=<name>`` alone composes (no other override), typed."""
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
     if GlobalHydra.instance().is_initialized():  # inside a Hydra app (or a test's compose)
-        return compose("eval", overrides=[f"preset={name}"])
+        return eval_config(compose("eval", overrides=[f"preset={name}"]))
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        return compose("eval", overrides=[f"preset={name}"])
+        return eval_config(compose("eval", overrides=[f"preset={name}"]))
 
 
-def _preset_leaves(cfg: DictConfig) -> dict[str, Any]:
-    return {k: OmegaConf.to_container(v, resolve=True, enum_to_str=True)
-            if OmegaConf.is_config(v) else v for k, v in cfg.items() if k in PRESET_KEYS}
+def _preset_leaves(cfg: EvalAppConfig) -> dict[str, Any]:
+    return {f.name: plain(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+            if f.name in PRESET_KEYS}
 
 
-def preset_overrides(cfg: DictConfig) -> dict[str, Any]:
+def preset_overrides(cfg: EvalAppConfig) -> dict[str, Any]:
     """The keys the preset governs (``config.PRESET_KEYS``, dotted) that ``cfg`` sets otherwise
     than its preset alone does: the overrides a report must name beside the preset."""
     alone = compose_preset(str(cfg.preset.name))
@@ -554,7 +555,7 @@ def preset_departures(name: str) -> dict[str, Any]:
                           _preset_leaves(compose_preset("paper")))
 
 
-def announce_preset(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
+def announce_preset(cfg: EvalAppConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     """Print the evaluation's first line: its preset, what that sets beside the paper's protocol,
     and the overrides given against it; return (departures, overrides)."""
     name = str(cfg.preset.name)
@@ -568,9 +569,10 @@ def announce_preset(cfg: DictConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     return departures, overrides
 
 
-def run_eval(cfg: DictConfig, out_dir: str) -> dict[str, str]:
-    """Load the checkpoint's policy and evaluate it; return the written paths."""
-
+def run_eval(composed: DictConfig, out_dir: str) -> dict[str, str]:
+    """Load the checkpoint's policy and evaluate it; return the written paths. The entry of
+    ``pushgrasp-eval``: the composed config is typed here, once (``config.eval_config``)."""
+    cfg = eval_config(composed)
     if cfg.logger.tensorboard:  # a missing extra fails before anything is loaded
         require_tensorboard()
     departures, overrides = announce_preset(cfg)

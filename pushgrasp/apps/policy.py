@@ -27,9 +27,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from omegaconf import DictConfig
 
-from pushgrasp.apps.config import SELECTION_RULES, to_objects
+from pushgrasp.apps.config import SELECTION_RULES, EvalAppConfig
 from pushgrasp.workcell import Action
 
 if TYPE_CHECKING:
@@ -146,10 +145,10 @@ class OnlineLearningPolicy(GreedyPolicy):
         return label
 
 
-def with_selection_rule(agent_cfg: AgentConfig, cfg: DictConfig) -> AgentConfig:
+def with_selection_rule(agent_cfg: AgentConfig, cfg: EvalAppConfig) -> AgentConfig:
     """``agent_cfg`` with the evaluation's selection rules (``SELECTION_RULES``) where they are
     given (not null), checked as ``agent.*`` settings are."""
-    given = {k: cfg.get(k) for k in SELECTION_RULES}
+    given = {k: getattr(cfg, k) for k in SELECTION_RULES}
     given = {k: v for k, v in given.items() if v is not None}
     if not given:
         return agent_cfg
@@ -162,17 +161,16 @@ def with_selection_rule(agent_cfg: AgentConfig, cfg: DictConfig) -> AgentConfig:
     return out
 
 
-def greedy_policy(cfg: DictConfig) -> Policy:
+def greedy_policy(cfg: EvalAppConfig) -> Policy:
     """Heightmaps -> Decision, from the checkpoint of ``cfg`` (see module doc)."""
     from pushgrasp.learning.agent import Agent
 
     path = checkpoint_file(str(cfg.checkpoint))
-    objs = to_objects(cfg, "perception", "model")
-    model = None if cfg.model_from_checkpoint else objs["model"]
-    agent = Agent.from_checkpoint(path, model=model, normalization=objs["perception"].normalize)
+    model = None if cfg.model_from_checkpoint else cfg.model
+    agent = Agent.from_checkpoint(path, model=model, normalization=cfg.perception.normalize)
     agent.cfg = with_selection_rule(agent.cfg, cfg)
     print(f"[policy] {agent.describe()}", flush=True)
-    if bool(cfg.get("learn_online", False)):
+    if cfg.learn_online:
         print(f"[policy] learning online during each run (VPG's test protocol), lr "
               f"{float(cfg.online_learning_rate):g}; the trained weights are restored per run",
               flush=True)

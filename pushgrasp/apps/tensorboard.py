@@ -34,7 +34,10 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from pushgrasp.apps.config import TrainAppConfig
 
 INSTALL_HINT = "pip install 'pushgrasp[tensorboard]'"
 TB_DIR = "tb"
@@ -95,7 +98,7 @@ class TrainingBoard:
         self.writer.close()
 
 
-def training_board(cfg: Any, run_dir: str, trainer: Any) -> TrainingBoard | None:
+def training_board(cfg: TrainAppConfig, run_dir: str, trainer: Any) -> TrainingBoard | None:
     """The board of ``logger.tensorboard=true`` for ``trainer`` (from its current iteration,
     after a resume), else None."""
     if not bool(cfg.logger.tensorboard):
@@ -108,9 +111,10 @@ def add_training_row(board: TrainingBoard, row: dict, stats: Any, trainer: Any) 
     trainer's learning rate and, for the Ray learner, its throughput."""
     groups = getattr(getattr(getattr(trainer, "agent", None), "optimizer", None),
                      "param_groups", None)
-    rate = getattr(trainer, "throughput", None)
-    board.add(row, *stats.rates(), float(groups[0]["lr"]) if groups else None,
-              rate() if callable(rate) else None)
+    rate = getattr(trainer, "throughput", None)  # the Ray learner's: a dict of rates
+    grasp, push = stats.rates()
+    throughput: Any = rate() if callable(rate) else None
+    board.add(row, grasp, push, float(groups[0]["lr"]) if groups else None, throughput)
 
 
 class EvaluationBoard:

@@ -24,18 +24,23 @@ A multirun puts each run in ``runs/multirun/<time>/<n>_<ablation>``; plot them t
 
 from __future__ import annotations
 
+import copy
 import glob
 import os
 import sys
 import time
 from collections import deque
+from typing import TYPE_CHECKING
 
 from omegaconf import DictConfig, OmegaConf
 
 from pushgrasp.apps.cli import RENAMED_KEYS, hydra_app, renamed
-from pushgrasp.apps.config import flat_keys, register, to_objects
+from pushgrasp.apps.config import TrainAppConfig, flat_keys, register, train_config
 from pushgrasp.apps.report import write_text
 from pushgrasp.apps.tensorboard import add_training_row, require_tensorboard, training_board
+
+if TYPE_CHECKING:
+    from pushgrasp.learning.config import LearningConfig
 
 register()
 
@@ -80,11 +85,11 @@ def latest_run(root: str = os.path.join("runs", "train")) -> str | None:
     return max(cands, key=os.path.getmtime) if cands else None
 
 
-def resolve_run_dir(cfg: DictConfig, hydra_dir: str | None) -> str:
+def resolve_run_dir(run_dir: str | None, resume: bool, hydra_dir: str | None) -> str:
     """Where this run writes: ``run_dir``, the latest run on ``resume``, or hydra's directory."""
-    if cfg.run_dir:
-        return str(cfg.run_dir)
-    if cfg.resume:
+    if run_dir:
+        return str(run_dir)
+    if resume:
         found = latest_run()
         if found is None:
             raise FileNotFoundError("resume=true but no run with a checkpoint under runs/train; "
@@ -95,16 +100,17 @@ def resolve_run_dir(cfg: DictConfig, hydra_dir: str | None) -> str:
     return hydra_dir
 
 
-def learning_config(cfg: DictConfig, run_dir: str):
+def learning_config(cfg: TrainAppConfig, run_dir: str) -> LearningConfig:
     """The learner's ``LearningConfig`` from the app config (validated), writing to ``run_dir``."""
     from pushgrasp.learning.config import LearningConfig
 
-    objs = to_objects(cfg, *LEARNING_SECTIONS)
-    objs["trainer"].run_dir = run_dir
-    objs["trainer"].iterations = int(cfg.iterations)
-    objs["trainer"].seed = int(cfg.seed)
-    objs["trainer"].resume = bool(cfg.resume)
-    lc = LearningConfig(**objs)
+    trainer = copy.copy(cfg.trainer)
+    trainer.run_dir = run_dir
+    trainer.iterations = int(cfg.iterations)
+    trainer.seed = int(cfg.seed)
+    trainer.resume = bool(cfg.resume)
+    lc = LearningConfig(model=cfg.model, ablation=cfg.ablation, agent=cfg.agent,
+                        replay=cfg.replay, trainer=trainer)
     lc.validate()
     return lc
 
@@ -134,13 +140,16 @@ def _saved_run_config(run_dir: str) -> DictConfig | None:
     schema = OmegaConf.structured(TrainAppConfig)
     schema.robot = OmegaConf.structured(ROBOT_SCHEMAS[backend])
     try:
-        return OmegaConf.merge(schema, saved)
+        merged = OmegaConf.merge(schema, saved)
     except Exception as exc:
         key = getattr(exc, "full_key", None)
         if key in RENAMED_KEYS:
             raise ValueError(f"{path}: {renamed(key)}") from None
         raise ValueError(f"{path} does not fit this version of pushgrasp-train "
                          f"({' '.join(str(exc).split())})") from None
+    if not isinstance(merged, DictConfig):
+        raise ValueError(f"{path} must hold a mapping (a run's config), not a list")
+    return merged
 
 
 def _leaves(cfg: DictConfig, key: str) -> dict[str, object]:
@@ -208,21 +217,26 @@ def write_run_config(cfg: DictConfig, run_dir: str) -> str:
     run-control keys given anew)."""
     path = os.path.join(run_dir, "config.yaml")
     resolved = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+    if not isinstance(resolved, dict):
+        raise TypeError("a run's config is a mapping")
     resolved["run_dir"] = run_dir
     return write_text(path, OmegaConf.to_yaml(OmegaConf.create(resolved)))
 
 
-def run_train(cfg: DictConfig, hydra_dir: str | None = None,
+def run_train(composed: DictConfig, hydra_dir: str | None = None,
               overrides: list[str] | None = None) -> str:
     """Train as configured; return the run directory. ``overrides``: the command line's, which
-    a resumed run checks against its saved config (None: every key of ``cfg`` is checked)."""
+    a resumed run checks against its saved config (None: every key of ``composed`` is checked).
+    The entry of ``pushgrasp-train``: the composed config (on resume: the saved one) is typed
+    here, once (``config.train_config``)."""
     from pushgrasp.apps.build import build_workcell
     from pushgrasp.apps.plot import plot_runs, read_log
     from pushgrasp.learning.trainer import Trainer
 
-    run_dir = resolve_run_dir(cfg, hydra_dir)
-    if cfg.resume:
-        cfg = resumed_config(cfg, run_dir, overrides)
+    run_dir = resolve_run_dir(composed.run_dir, bool(composed.resume), hydra_dir)
+    if composed.resume:
+        composed = resumed_config(composed, run_dir, overrides)
+    cfg = train_config(composed)
     os.makedirs(run_dir, exist_ok=True)
     lc = learning_config(cfg, run_dir)
     if cfg.logger.tensorboard:  # a missing extra fails before anything is built
@@ -231,25 +245,24 @@ def run_train(cfg: DictConfig, hydra_dir: str | None = None,
     if not cfg.resume and os.path.isfile(log) and os.path.getsize(log) > 0:
         raise FileExistsError(f"{run_dir} already holds a training run; continue it with "
                               f"resume=true run_dir={run_dir}, or choose another run_dir")
-    perception = to_objects(cfg, "perception")["perception"]
+    perception = cfg.perception
     workcell = None
     if lc.trainer.actors > 0:  # Ape-X: Ray actors act, this process learns
         from pushgrasp.apps.build import workcell_factory
         from pushgrasp.distributed.learner import ApeXTrainer
 
-        d = to_objects(cfg, "ray", "learner")
-        trainer = ApeXTrainer(lc, workcell_factory(cfg), d["ray"], d["learner"],
+        trainer = ApeXTrainer(lc, workcell_factory(cfg), cfg.ray, cfg.learner,
                               normalization=perception.normalize, change=perception.change)
     else:
-        if to_objects(cfg, "learner")["learner"].updates_per_transition != 1:
+        if cfg.learner.updates_per_transition != 1:
             raise ValueError("learner.updates_per_transition applies to trainer.actors > 0; "
                              "the single-process loop takes one update per transition")
-        workcell = build_workcell(cfg, to_objects(cfg, "scenario")["scenario"], int(cfg.seed))
+        workcell = build_workcell(cfg, cfg.scenario, int(cfg.seed))
         workcell.connect()
         # the trainer refuses a used run_dir without resume=true: only then write the config
         trainer = Trainer(lc, workcell, normalization=perception.normalize,
                           change=perception.change)
-    write_run_config(cfg, run_dir)
+    write_run_config(composed, run_dir)
     print(f"[train] {trainer.agent.describe()}", flush=True)
     label = str(cfg.ablation.name)
     curves_png = os.path.join(run_dir, "learning_curves.png")

@@ -20,7 +20,7 @@ import time
 from omegaconf import DictConfig
 
 from pushgrasp.apps.cli import UserError, hydra_app
-from pushgrasp.apps.config import register
+from pushgrasp.apps.config import BenchAppConfig, register, typed
 from pushgrasp.atomic import atomic_file
 from pushgrasp.bench.measurement import Measurement, format_table
 
@@ -58,7 +58,8 @@ def write_json_atomic(path: str, payload: dict) -> None:
 
 
 @hydra_app("pushgrasp-bench", "bench")
-def main(cfg: DictConfig) -> None:
+def main(composed: DictConfig) -> None:
+    cfg = typed(composed, BenchAppConfig)
     suite = str(cfg.suite)
     if suite != "all" and suite not in SUITES:
         raise UserError(f"unknown suite={suite!r}; choose one of {sorted(SUITES)} or 'all'")

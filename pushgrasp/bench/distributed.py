@@ -45,16 +45,17 @@ def _compose(overrides: list[str]):
 def train_rates(actors: int, iterations: int, warmup: int, run_dir: str) -> dict:
     """Throughput of ``actors`` actors and the learner over ``iterations`` transitions."""
     from pushgrasp.apps.build import workcell_factory
-    from pushgrasp.apps.config import to_objects
+    from pushgrasp.apps.config import train_config
     from pushgrasp.apps.train import learning_config
     from pushgrasp.distributed.config import LearnerConfig, RayConfig
     from pushgrasp.distributed.learner import ApeXTrainer
 
-    cfg = _compose(["model=light", "model.device=cpu", f"run_dir={run_dir}", "progress=false",
-                    TINY_REPLAY, f"iterations={warmup + iterations}",
-                    f"trainer.actors={actors}", "trainer.checkpoint_every=100000"])
+    cfg = train_config(_compose(["model=light", "model.device=cpu", f"run_dir={run_dir}",
+                                 "progress=false", TINY_REPLAY,
+                                 f"iterations={warmup + iterations}", f"trainer.actors={actors}",
+                                 "trainer.checkpoint_every=100000"]))
     lc = learning_config(cfg, run_dir)
-    perception = to_objects(cfg, "perception")["perception"]
+    perception = cfg.perception
     trainer = ApeXTrainer(lc, workcell_factory(cfg), RayConfig(), LearnerConfig(stats_every=1e9),
                           normalization=perception.normalize, change=perception.change)
     try:

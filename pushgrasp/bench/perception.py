@@ -274,7 +274,7 @@ def _calibration_seconds() -> float:
         with initialize_config_module(config_module="pushgrasp.conf", version_base="1.3"):
             cfg = compose("calibrate", overrides=[f"output={out}"])
     t0 = time.perf_counter()
-    app.run_calibration(cfg, log=lambda *_: None)
+    app.run_calibration(app.calibrate_config(cfg), log=lambda *_: None)
     return time.perf_counter() - t0
 
 

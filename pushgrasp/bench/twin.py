@@ -76,6 +76,7 @@ def eval_run_seconds(robot: list[str], max_actions: int, seed: int = 0
                      ) -> tuple[float, int, int]:
     """(wall seconds, actions, faulted actions) of one evaluation run of ``SCENARIO`` on the
     robot given by the ``robot`` overrides (see module docstring)."""
+    from pushgrasp.apps.config import eval_config
     from pushgrasp.apps.eval import evaluate, merged_model_config, with_shipped_policy
     from pushgrasp.apps.policy import greedy_policy
 
@@ -83,7 +84,7 @@ def eval_run_seconds(robot: list[str], max_actions: int, seed: int = 0
         cfg = _compose_eval([*robot, f"scenarios=[{SCENARIO}]", "runs=1",
                              f"max_actions={max_actions}", f"seed={seed}", f"output_dir={out}",
                              "progress=false"])
-        cfg = merged_model_config(with_shipped_policy(cfg))
+        cfg = merged_model_config(with_shipped_policy(eval_config(cfg)))
         policy = greedy_policy(cfg)
         t0 = time.perf_counter()
         paths = evaluate(cfg, policy, out)

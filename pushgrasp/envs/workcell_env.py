@@ -53,32 +53,35 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from omegaconf import DictConfig
 
 from pushgrasp.workcell import PRIMITIVES, Action, Workcell
+
+if TYPE_CHECKING:
+    from pushgrasp.apps.config import EvalAppConfig
 
 ACTION_FIELDS = ("primitive", "rotation", "row", "col")
 # robot backends that need a person at the cell: no environment resets itself there
 OPERATED_BACKENDS = ("real",)
 
 
-def compose_eval_config(overrides: Sequence[str]) -> DictConfig:
-    """The ``pushgrasp-eval`` config with ``overrides`` (inside a running Hydra app too)."""
+def compose_eval_config(overrides: Sequence[str]) -> EvalAppConfig:
+    """The ``pushgrasp-eval`` config with ``overrides`` (inside a running Hydra app too), typed
+    once here, as the app types it (``apps.config.eval_config``)."""
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
-    from pushgrasp.apps.config import CONFIG_MODULE, register
+    from pushgrasp.apps.config import CONFIG_MODULE, eval_config, register
 
     register()
     if GlobalHydra.instance().is_initialized():
-        return compose("eval", overrides=list(overrides))
+        return eval_config(compose("eval", overrides=list(overrides)))
     with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
-        return compose("eval", overrides=list(overrides))
+        return eval_config(compose("eval", overrides=list(overrides)))
 
 
 def scenario_overrides(scenario: str) -> list[str]:
@@ -135,7 +138,7 @@ class PushGraspEnv(gym.Env):
                  render_mode: str | None = None, preset: str = "paper",
                  overrides: Sequence[str] = ()) -> None:
         from pushgrasp.apps.build import build_workcell, build_world
-        from pushgrasp.apps.config import ScenarioKind, to_objects
+        from pushgrasp.apps.config import ScenarioKind
 
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is not offered; use 'rgb_array' or "
@@ -149,7 +152,10 @@ class PushGraspEnv(gym.Env):
         if n_objects is not None:
             given.append(f"scenario.n_objects={_whole('n_objects', n_objects, 1)}")
         self.cfg = compose_eval_config([*given, *overrides])
-        sc = to_objects(self.cfg, "scenario")["scenario"]
+        sc = self.cfg.scenario
+        if sc is None:
+            raise ValueError(f"scenario {scenario!r} chose no scenario: give a scenario of the "
+                             f"scenario group or a test-case file")
         if sc.kind == ScenarioKind.testcase_dir:
             raise ValueError(f"scenario {scenario!r} is a folder of test cases: make one "
                              f"environment per file (scenario=<file>)")
@@ -157,12 +163,12 @@ class PushGraspEnv(gym.Env):
             raise ValueError(f"n_objects={n_objects} applies to random scenarios; scenario "
                              f"{scenario!r} loads a test case, whose objects are given")
         self.scenario = sc
-        self._world = build_world(self.cfg, int(self.cfg.seed))
+        self._world = build_world(self.cfg.robot, int(self.cfg.seed))
         self._cell: Workcell | None = build_workcell(self.cfg, sc, int(self.cfg.seed),
                                                      world=self._world)
         self._cell.connect()
         self._base_case = list(self._cell.testcase) if self._cell.testcase is not None else None
-        self._change_cfg = to_objects(self.cfg, "perception")["perception"].change
+        self._change_cfg = self.cfg.perception.change
         rows, cols = self._cell.view.shape
         self.n_rotations = int(self.cfg.model.num_rotations)
         self.observation_space = spaces.Dict({

@@ -17,7 +17,7 @@ from hydra import compose, initialize_config_module
 from neighbours import nearest_distances
 
 from pushgrasp.apps.build import build_workcell, load_scenario
-from pushgrasp.apps.config import CONFIG_MODULE, register
+from pushgrasp.apps.config import CONFIG_MODULE, eval_config, register
 from pushgrasp.hal.sim.samplers import RandomDrop
 
 register()
@@ -27,7 +27,7 @@ with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
 sc = load_scenario(scen)
 if os.environ.get("LAYOUT"):
     sc.layout = os.environ["LAYOUT"]
-cell = build_workcell(cfg, sc, seed=seed)
+cell = build_workcell(eval_config(cfg), sc, seed=seed)
 if os.environ.get("MARGIN") and isinstance(cell.sampler, RandomDrop):  # the drop's, not packed
     cell.sampler = dataclasses.replace(cell.sampler, margin=float(os.environ["MARGIN"]))
 touch = near = high = total = 0

@@ -13,7 +13,7 @@ import numpy as np
 from hydra import compose, initialize_config_module
 
 from pushgrasp.apps.build import build_workcell, load_scenario
-from pushgrasp.apps.config import CONFIG_MODULE, register
+from pushgrasp.apps.config import CONFIG_MODULE, eval_config, register
 
 register()
 seed, runs, scenario_name = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
@@ -22,7 +22,7 @@ with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
     cfg = compose("eval", overrides=["checkpoint=x", *overrides])
 scenario = load_scenario(scenario_name)
 scenario.border_share = float(os.environ.get("BORDER", 0))
-cell = build_workcell(cfg, scenario, seed=seed)
+cell = build_workcell(eval_config(cfg), scenario, seed=seed)
 ws = cell.workspace
 edge_distances, in_workspace = [], []
 start = time.time()

@@ -23,7 +23,7 @@ from hydra import compose, initialize_config_module
 from neighbours import nearest_distances
 
 from pushgrasp.apps.build import build_workcell, load_scenario
-from pushgrasp.apps.config import CONFIG_MODULE, register
+from pushgrasp.apps.config import CONFIG_MODULE, eval_config, register
 from pushgrasp.control.config import grasp_full_opening, grasp_tip_height
 from pushgrasp.control.primitives import grasp
 from pushgrasp.perception.grasp_opening import clear_opening
@@ -38,7 +38,7 @@ with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
                   + over)
 scenario = load_scenario("train")
 scenario.layout = "packed"
-cell = build_workcell(cfg, scenario, seed=0)
+cell = build_workcell(eval_config(cfg), scenario, seed=0)
 pc = cell.primitive_cfg
 full = grasp_full_opening(pc, cell.gripper.max_width)
 stats = collections.defaultdict(lambda: [0, 0, 0, 0.0])  # grasps, successes, multi, sum disp

@@ -17,7 +17,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from hydra import compose, initialize_config_module  # noqa: E402
 
 from pushgrasp.apps.build import build_workcell, load_testcase  # noqa: E402
-from pushgrasp.apps.config import CONFIG_MODULE, register, to_objects  # noqa: E402
+from pushgrasp.apps.config import CONFIG_MODULE, eval_config, register  # noqa: E402
 from pushgrasp.workcell import Action  # noqa: E402
 
 CENTRE_Z = {"cup_small": 0.03, "cup_medium": 0.041, "cup_large": 0.0485, "mug": 0.045,
@@ -33,7 +33,8 @@ register()
 with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
     cfg = compose("eval", overrides=["checkpoint=x", f"primitives={prim}", "scenario=file",
                                      f"scenario.testcase={case}"] + sys.argv[3:])
-cell = build_workcell(cfg, to_objects(cfg, "scenario")["scenario"], 0)
+cfg = eval_config(cfg)
+cell = build_workcell(cfg, cfg.scenario, 0)
 cell.connect()
 rng = np.random.default_rng(0)
 r = RADIUS[shape]
