@@ -43,9 +43,9 @@ system-libs:
 test: $(STAMP) system-libs
 	$(PY) -m pytest -q tests
 
-# pyright checks the paths listed in pyproject.toml's [tool.pyright] include (the list grows to
-# all of pushgrasp/); --pythonpath gives it this .venv, PYRIGHT_PYTHON_IGNORE_WARNINGS skips the
-# wrapper's look-up of a newer release on PyPI, so lint runs offline.
+# pyright checks all of pushgrasp/ (pyproject.toml's [tool.pyright] include); --pythonpath gives
+# it this .venv, PYRIGHT_PYTHON_IGNORE_WARNINGS skips the wrapper's look-up of a newer release on
+# PyPI, so lint runs offline.
 lint: $(STAMP)
 	$(VENV)/bin/ruff check pushgrasp tests docs/results/scripts examples
 	PYRIGHT_PYTHON_IGNORE_WARNINGS=1 $(VENV)/bin/pyright --pythonpath $(PY)

@@ -356,7 +356,7 @@ def write_mp4(path: str, frames: Sequence[np.ndarray], fps: float = 2.0) -> str 
     h, w = frames[0].shape[:2]
 
     def wr(tmp):
-        vw = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+        vw = cv2.VideoWriter(tmp, cv2.VideoWriter.fourcc(*"mp4v"), fps, (w, h))
         if not vw.isOpened():
             raise OSError(f"OpenCV cannot write MP4 video {path}")
         for f in frames:

@@ -379,8 +379,9 @@ class Agent:
         return (self.cfg.no_change_future == "zero" and not change_detected
                 and not grasp_success)
 
-    def labels(self, rewards: Sequence[float], next_values: Sequence[float],
-               done: Sequence[bool]) -> np.ndarray:
+    def labels(self, rewards: Sequence[float] | np.ndarray,
+               next_values: Sequence[float] | np.ndarray,
+               done: Sequence[bool] | np.ndarray) -> np.ndarray:
         """Eq. 34: y = r + gamma * max_a Q_target(s', a); y = r where ``done`` says the label
         has no future term (:meth:`no_future`)."""
         r = np.asarray(rewards, np.float64)

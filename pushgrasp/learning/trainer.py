@@ -50,7 +50,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -210,15 +210,13 @@ class TrainSummary:
 
 
 def _plain(obj: Any) -> Any:
-    """Dataclass / OmegaConf node -> plain dict for the checkpoint."""
-    if dataclasses.is_dataclass(obj):
+    """A config dataclass (or a mapping) -> plain dict for the checkpoint."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return dataclasses.asdict(obj)
-    try:
-        from omegaconf import OmegaConf
-
-        return OmegaConf.to_container(obj, resolve=True)
-    except Exception:
+    if isinstance(obj, Mapping):
         return dict(obj)
+    raise TypeError(f"a checkpoint's config section is a dataclass or a mapping, got "
+                    f"{type(obj).__name__}")
 
 
 class Trainer:

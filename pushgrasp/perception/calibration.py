@@ -286,9 +286,8 @@ def solve_camera_pose(
         key = (int(inl.sum()), float(np.sum(np.minimum(res, thr) ** 2)))
         if key[0] > best_key[0] or (key[0] == best_key[0] and key[1] < best_key[1]):
             best, best_key = inl, key
-    if best is None or best.sum() < 3:
-        best = np.ones(n, dtype=bool)  # no consensus sample: start from all points
-    inliers = best
+    # no consensus sample: start from all points
+    inliers = best if best is not None and best.sum() >= 3 else np.ones(n, dtype=bool)
     for _ in range(20):  # refit on the inliers until the set is stable
         s, R, t = umeyama(p_cam[inliers], p_base[inliers], cfg.fit_depth_scale)
         res = np.linalg.norm(_apply(s, R, t, p_cam) - p_base, axis=1)
@@ -403,7 +402,7 @@ class CalibrationRun:
 def calibrate(
     arm,
     camera,
-    move_to: Callable[[np.ndarray], np.ndarray],
+    move_to: Callable[[np.ndarray], object],
     cfg: CalibrationConfig,
     camera_position_guess: np.ndarray,
     ik_nearest: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
@@ -453,9 +452,11 @@ def calibrate(
             f"{cfg.solver.min_poses} are needed: check that the camera sees the grid "
             f"(grid.center / grid.extent) and the board (target.*)"
         )
+    # a used pose holds its measurement (the loop above sets both or skips the pose)
+    measured = [(c.observation, c.p_base) for c in used]
     result = solve_camera_pose(
-        np.array([c.observation.p_cam for c in used]), np.array([c.p_base for c in used]),
-        cfg.solver,
+        np.array([obs.p_cam for obs, _ in measured if obs is not None]),
+        np.array([p for obs, p in measured if obs is not None]), cfg.solver,
     )
     return CalibrationRun(result=result, correspondences=corr)
 
