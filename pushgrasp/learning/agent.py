@@ -21,7 +21,7 @@
   ``future_value: double`` (an option; the default is eq. 34) takes instead
   ``Q_target(s', a*)`` with ``a* = argmax_a Q_online(s', a)`` (double DQN, van Hasselt et al.
   2016): the online maps of s' are the next selection's, so an iteration needs one full network
-  pass instead of two, and a replayed label one rotation of the target net instead of 36.
+  pass instead of two, and a replayed label one rotation of the target net instead of all of them.
   With the object mask or the landing check, the max and the argmax range over the actions
   they allow (``Agent.candidates``); no-repeat and edge-first are selection only.
 - Loss (eq. 41): Huber (quadratic below |Q - y| = 1) on the executed pixel and rotation only;
@@ -36,7 +36,8 @@
 
 Device and precision (``learning.device``): CUDA when present (``device: auto``).
 ``precision: auto`` uses bf16 autocast on CUDA and on CPUs with native bf16 (AMX tiles or
-AVX-512 BF16), fp32 elsewhere (emulated bf16 is 2-4x slower than fp32 on an AVX2 CPU);
+AVX-512 BF16), fp32 elsewhere (emulated bf16 is slower than fp32 on an AVX2 CPU: the figures
+are in docs/PERFORMANCE_NOTES.md, "Network precision and layout");
 ``channels_last: auto`` goes with native bf16 (CUDA, AMX, AVX-512 BF16). ``Agent.describe()``
 is the line the apps print at start-up. The fp32 path is always available and
 ``tests/test_learning_agent.py`` checks that bf16 chooses the same action as fp32.

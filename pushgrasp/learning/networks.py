@@ -1,15 +1,16 @@
-"""The push and grasp Q-networks of section 3.4.2, over 36 rotations in batched tensor ops.
+"""The push and grasp Q-networks of section 3.4.2 (the Q maps of eqs 38-39), over
+``model.num_rotations`` = R rotations (the paper's 36) in batched tensor ops.
 
 One :class:`PrimitiveQNet` per primitive (push, grasp), as in the paper: a colour trunk and a
 depth trunk (DenseNet-121 by default), features concatenated channel-wise, two BN-ReLU-conv
 blocks (VPG's head: BN-ReLU-1x1 conv to 64, BN-ReLU-1x1 conv to 1), then bilinear upsampling to
-the heightmap. The heightmap is turned to the 36 orientations *before* the trunks and each
+the heightmap. The heightmap is turned to the R orientations *before* the trunks and each
 output turned back, as VPG does, but all rotations go through the trunks as one batch and every
 rotation/resampling is one ``grid_sample`` over that batch: no Python loop over rotations.
 
 Geometry (documented because the paper leaves it open):
 
-- The action at rotation ``r`` has direction ``theta = r * 2 pi / 36`` in the base frame, i.e.
+- The action at rotation ``r`` has direction ``theta = r * 2 pi / R`` in the base frame, i.e.
   ``(d col, d row) = (cos theta, sin theta)`` on the heightmap. The trunks see a canvas whose
   +x (column) axis is that direction: ``canvas(u) = heightmap(R(theta) u)`` about the centre.
   So Q for rotation r of a heightmap equals Q for rotation 0 of the heightmap turned by
@@ -38,7 +39,7 @@ precision and layout: ``learning.device``.
 Batch normalisation (``batchnorm``): ``per_image`` (default) normalises each image by its own
 statistics with the BN's learned scale and shift, which is exactly train-mode BatchNorm at batch
 1, what VPG's code runs at every forward pass (computed in the input's dtype and layout with fp32
-statistics, see :class:`PerImageBatchNorm2d`). It keeps the 36 rotations of one batch independent
+statistics, see :class:`PerImageBatchNorm2d`). It keeps the R rotations of one batch independent
 of each other (a batch-statistics BN would mix them and break the rotation equivariance) and
 makes acting and learning see the same function. ``batch`` is ordinary BatchNorm.
 """

@@ -49,9 +49,10 @@ mesh        library shape       VPG_FRAMES (rows)
 
 VPG has no ``5.obj``; naming it is an unknown-mesh error.
 
-**Parked and fallen objects.** Every VPG file lists 10 objects, of which only 3-6 lie in the
-workspace: VPG parks the others outside on purpose, and in 5 of the 11 files one object lies
-hundreds of metres below the table (it fell off in V-REP when the case was saved).
+**Parked and fallen objects.** A VPG file lists more objects than lie in the workspace: VPG
+parks the others outside on purpose, and in some files one object lies hundreds of metres below
+the table (it fell off in V-REP when the case was saved; the counts per file:
+docs/PERFORMANCE_NOTES.md, "VPG's test-case files").
 :func:`load_testcase` returns only the objects whose centre lies inside the workspace box (over
 its square, above the table, below its ceiling); the others are not placed and are reported
 once in the log (``logging``, this module's logger). A case with no object inside is an error.
