@@ -156,9 +156,9 @@ def test_an_actor_step_whose_next_state_was_not_seen_is_marked_unobserved(tmp_pa
     from pushgrasp.learning.agent import Agent
 
     monkeypatch.setitem(sys.modules, "ray", types.SimpleNamespace(get=lambda box: box))
-    cfg = train_cfg(tmp_path, "iterations=1", "seed=0")
+    cfg = train_config(train_cfg(tmp_path, "iterations=1", "seed=0"))
     lc = learning_config(cfg, str(tmp_path))
-    perception = to_objects(cfg, "perception")["perception"]
+    perception = cfg.perception
     learner = Agent(lc.model, lc.agent, lc.ablation, perception.normalize, seed=5)
     actor = ExperienceActor(0, 0, lc, workcell_factory(cfg), perception.normalize,
                             perception.change)
@@ -193,9 +193,9 @@ def test_the_learner_logs_an_unobserved_step_but_neither_stores_nor_learns_it(tm
     from pushgrasp.distributed.learner import ApeXTrainer
 
     run_dir = tmp_path / "run"
-    cfg = train_cfg(run_dir, "iterations=2", "trainer.actors=1")
+    cfg = train_config(train_cfg(run_dir, "iterations=2", "trainer.actors=1"))
     lc = learning_config(cfg, str(run_dir))
-    perception = to_objects(cfg, "perception")["perception"]
+    perception = cfg.perception
     rng = np.random.default_rng(0)
 
     def transition(observed: bool, fault: str | None) -> Transition:
