@@ -60,14 +60,18 @@ class TwinCell:
         self.controller.start()
         c = self.controller
         #: The adapters' config: the twin's loopback ports; waits that count the twin's time
-        #: (UR's 5 s after a protective stop, the camera's frame timeout) scaled to wall time.
-        cam = cfg.real.camera
+        #: (UR's 5 s after a protective stop, the camera's frame timeout, the RG2's settle time
+        #: and its timeout, after which a grasp lifts whatever the fingers hold) scaled to wall
+        #: time.
+        cam, grip = cfg.real.camera, cfg.real.gripper
         self.real_cfg = replace(
             cfg.real, host="127.0.0.1", rtde_port=c.rtde_port, script_port=c.script_port,
             dashboard_port=c.dashboard_port,
             rtde_frequency=min(float(cfg.real.rtde_frequency), float(cfg.controller_rate)),
             protective_stop_wait=cfg.real.protective_stop_wait / cfg.time_scale,
-            camera=replace(cam, timeout_ms=max(1, round(cam.timeout_ms / cfg.time_scale))))
+            camera=replace(cam, timeout_ms=max(1, round(cam.timeout_ms / cfg.time_scale))),
+            gripper=replace(grip, timeout=grip.timeout / cfg.time_scale,
+                            settle_time=grip.settle_time / cfg.time_scale))
         #: The real cell's devices on the twin's ports; its D435 is a RealSense software_device
         #: of MuJoCo renders stamped with the controller's clock, read by the real adapter
         #: through the SDK, its pose the calibrated one of ``real.camera.pose_file``, or the

@@ -5,7 +5,8 @@ never through the robot's protocols. It offers the workcell exactly what a simul
 (``reset``, ``place``, ``recover``, object counts, lift watches), each call made under the
 controller's lock so the physics thread never steps a half-built model. A rebuild (``reset``,
 ``place``, ``recover``) puts the arm at the simulation's ``home_q`` with the fingers open, as a
-person leaves the cell; the controller then holds the arm there (no program runs across it).
+person leaves the cell (tool output 0, which drives the RG2, at its open level); the controller then
+holds the arm there (no program runs across it).
 
 ``recover`` (after a faulted action) first brings the robot back through its adapters, as an
 operator would: ``recover_robot`` (the twin's reconnect, power-on and dashboard unlock), then
@@ -23,6 +24,7 @@ from pushgrasp.hal.fake.controller import FakeURController
 from pushgrasp.hal.twin.plant import MujocoPlant
 
 REBUILDS = ("reset", "place")
+RG2_OUTPUT_BIT = 1 << 16  # tool digital output 0 in the controller's output bits (high closes)
 
 
 class TwinScene:
@@ -70,4 +72,7 @@ class TwinScene:
     def _rebuilt(self) -> None:
         self._plant.adopt()
         self._plant.rg2.reopen_after_rebuild()
+        # the RG2 follows tool output 0's level: open fingers need the open level, else the next
+        # close writes the level the output already has and the fingers never move
+        self._controller.digital_out &= ~RG2_OUTPUT_BIT
         self._controller.plant_changed()
