@@ -217,22 +217,41 @@ def test_camera_frames_stopping_2s_right_after_a_reset_restart_the_camera_and_fa
 
 # -- the training loop ---------------------------------------------------------------------------
 
-def inject_camera_stop(e: Episode) -> None:
+def inject_camera_stop(e: Episode, trainer) -> None:  # noqa: ARG001
     e.after_action.append(lambda: e.cell.twin_camera.stop_frames(2.0))
 
 
-def inject_rtde_drop(e: Episode) -> None:
+def inject_rtde_drop(e: Episode, trainer) -> None:  # noqa: ARG001
     e.before_action.append(lambda: e.cell.controller.fault_during_motion("drop", after=0.3))
 
 
-def inject_refused_program(e: Episode) -> None:
+def inject_refused_program(e: Episode, trainer) -> None:  # noqa: ARG001
     e.before_action.append(lambda: e.cell.controller.refuse_programs(1, "test refusal"))
+
+
+def inject_protective_stop_in_a_push(e: Episode, trainer) -> None:
+    """The trainer's next selection becomes a push into the cube's side, under a 5 N force
+    limit (pushing the cube takes ~13 N): a protective stop raised by the contact, mid-push."""
+    agent, select = trainer.agent, trainer.agent.select
+    row, col = e.wc.view.xy_to_pixel(CUBE_XY[0] - 0.06, CUBE_XY[1])
+
+    def push_once(*args, **kwargs):
+        agent.select = select
+        sel = select(*args, **kwargs)
+        sel.action = Action("push", 0, row, col, float(sel.action.q_value),
+                            sel.action.num_rotations)
+        return sel
+
+    agent.select = push_once
+    e.cell.controller.force_limit = 5.0
+    e.after_action.append(lambda: setattr(e.cell.controller, "force_limit", 150.0))
 
 
 @pytest.mark.parametrize("inject, reason, stored", [
     (inject_camera_stop, "HardwareTimeout: RealSense: no frame within", False),
     (inject_rtde_drop, "ConnectionLost", True),
     (inject_refused_program, "HardwareTimeout", True),
+    (inject_protective_stop_in_a_push, "ProtectiveStop", True),
 ])
 def test_a_fault_in_training_logs_one_row_per_iteration_and_no_doubled_transition(
         episode, tmp_path, inject, reason, stored):
@@ -255,9 +274,16 @@ def test_a_fault_in_training_logs_one_row_per_iteration_and_no_doubled_transitio
                                                n_objects=1))
     trainer = Trainer(cfg, e.wc)
     rows = [trainer.step()]
-    inject(e)  # the second action faults
+    unlocks = len([k for _, k, _ in e.cell.controller.events if k == "unlock"])
+    inject(e, trainer)  # the second action faults
     rows += [trainer.step(), trainer.step()]
     trainer.close()
+    if inject is inject_protective_stop_in_a_push:
+        assert rows[1]["primitive"] == "push"
+        assert "force_limit" in [v for _, k, v in e.cell.controller.events if k == "fault"]
+        # unlocked once, over the dashboard, no sooner than UR's 5 s (controller seconds)
+        (since,) = [v for _, k, v in e.cell.controller.events if k == "unlock"][unlocks:]
+        assert since >= 5.0
     assert [r["iteration"] for r in rows] == [0, 1, 2]
     assert [r["iteration"] for r in trainer.log.rows()] == [0, 1, 2]  # one log row each
     assert [(r["primitive"], r["row"], r["col"]) for r in rows] == \
