@@ -9,8 +9,9 @@ adapters: so its config is the controller's own keys, ``sim`` (the cell: a
   and the physics (``1/rate`` is a whole number of ``sim.physics.timestep``) all follow it.
 - ``time_scale`` 1: the controller's clock runs at wall time, as a robot's does; above 1 it runs
   that many times faster, RTDE timestamps and URScript timing together. The adapters' wait after
-  a protective stop (``real.protective_stop_wait``, UR's 5 s) is controller time, so it is divided
-  by ``time_scale``.
+  a protective stop (``real.protective_stop_wait``, UR's 5 s) and the RG2's waits
+  (``real.gripper.timeout``, ``settle_time``) are controller time, so they are divided by
+  ``time_scale``.
 - ``force_limit`` 150 N: a contact force on the RG2 above it raises a protective stop, as a UR
   does past its force limit (150 N is the e-Series default of the "normal" safety preset).
 - Ports 0: OS-chosen loopback ports (a fixed port in use is one line naming it). The adapters'
