@@ -6,8 +6,13 @@ one has begun or the evaluation wrote report.json) and prints a markdown table p
 completion with its 95 % Wilson interval, pooled grasp success with its Wilson interval
 (successful grasps / grasp attempts), actions, and the faulted actions by kind; then whether each
 later directory's completion lies inside the first's interval.
-Example: python docs/results/scripts/twin_parity.py runs/parity/sim runs/parity/twin"""
+A saved log (NAME.episodes.jsonl.gz, as under docs/results/twin/) serves as a DIR.
+An evaluation split over processes is given as NAME=DIR+DIR+...: each scenario's finished runs
+are taken from the last of the directories that ran it, and the rows are labelled NAME.
+Example: python docs/results/scripts/twin_parity.py runs/parity/sim runs/parity/twin
+         python docs/results/scripts/twin_parity.py sim twin=twin_a+twin_b"""
 import collections
+import gzip
 import json
 import os
 import sys
@@ -16,14 +21,20 @@ from pushgrasp.learning.metrics import metrics_from_log, wilson_interval
 
 
 def finished_rows(path: str) -> list[dict]:
+    """The finished runs' rows of an output directory, or of a saved NAME.episodes.jsonl.gz
+    (finished throughout when its report NAME.md lies beside it)."""
     rows = []
-    with open(os.path.join(path, "episodes.jsonl")) as f:
+    if path.endswith(".episodes.jsonl.gz"):
+        log, report = gzip.open(path, "rt"), path[:-len(".episodes.jsonl.gz")] + ".md"
+    else:
+        log, report = open(os.path.join(path, "episodes.jsonl")), os.path.join(path, "report.json")
+    with log as f:
         for line in f:
             try:
                 rows.append(json.loads(line))
             except json.JSONDecodeError:  # the line being written
                 pass
-    if not os.path.isfile(os.path.join(path, "report.json")) and rows:
+    if not os.path.isfile(report) and rows:
         last = (rows[-1]["scenario"], rows[-1]["run"])
         rows = [r for r in rows if (r["scenario"], r["run"]) != last]
     return rows
@@ -36,8 +47,25 @@ def share(k: int, n: int) -> str:
     return f"{100.0 * k / n:.1f} ({lo:.1f}-{hi:.1f})"
 
 
-dirs = sys.argv[1:]
-logs = {d: finished_rows(d) for d in dirs}
+def evaluation(arg: str) -> tuple[str, list[dict]]:
+    """(label, finished rows) of DIR or NAME=DIR+DIR (see the module docstring)."""
+    name, eq, parts = arg.partition("=")
+    if not eq:
+        label = os.path.basename(os.path.normpath(arg)).removesuffix(".episodes.jsonl.gz")
+        return label, finished_rows(arg)
+    by_scenario: dict[str, list[dict]] = {}
+    for part in parts.split("+"):
+        rows = finished_rows(part)
+        for scenario in dict.fromkeys(r["scenario"] for r in rows):
+            by_scenario[scenario] = [r for r in rows if r["scenario"] == scenario]
+    return name, [r for rows in by_scenario.values() for r in rows]
+
+
+labels, logs = {}, {}
+for arg in sys.argv[1:]:
+    label, rows = evaluation(arg)
+    labels[arg], logs[arg] = label, rows
+dirs = list(logs)
 metrics = {d: metrics_from_log(rows) for d, rows in logs.items()}
 print("| scenario | evaluation | runs | completion % (95 % CI) | grasp success % (95 % CI) | "
       "actions | faulted actions |")
@@ -46,7 +74,7 @@ verdicts = []
 for name in metrics[dirs[0]]:
     for d in dirs:
         m = metrics[d].get(name)
-        label = os.path.basename(os.path.normpath(d))
+        label = labels[d]
         if m is None:
             print(f"| {name} | {label} | 0 | not run | | | |")
             continue
@@ -61,9 +89,9 @@ for name in metrics[dirs[0]]:
         m = metrics[d].get(name)
         if m is not None:
             inside = base.completion_low - 1e-9 <= m.completion <= base.completion_high + 1e-9
-            verdicts.append(f"{name}: {os.path.basename(os.path.normpath(d))} completion "
+            verdicts.append(f"{name}: {labels[d]} completion "
                             f"{m.completion:.1f} % {'inside' if inside else 'OUTSIDE'} the "
-                            f"{os.path.basename(os.path.normpath(dirs[0]))} interval "
+                            f"{labels[dirs[0]]} interval "
                             f"{base.completion_low:.1f}-{base.completion_high:.1f} %")
 print()
 print("\n".join(verdicts))
