@@ -22,7 +22,7 @@ from pushgrasp.learning.metrics import metrics_from_log, wilson_interval
 
 def finished_rows(path: str) -> list[dict]:
     """The finished runs' rows of an output directory, or of a saved NAME.episodes.jsonl.gz
-    (finished throughout when its report NAME.md lies beside it)."""
+    (finished throughout when its report, the same name ending in .md, lies beside it)."""
     rows = []
     if path.endswith(".episodes.jsonl.gz"):
         log, report = gzip.open(path, "rt"), path[:-len(".episodes.jsonl.gz")] + ".md"
