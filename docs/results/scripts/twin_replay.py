@@ -5,8 +5,11 @@ shipped policy chose in the simulation, (rotation 15, pixel 149, 141) then (24, 
 executed REPEATS times on robot=sim or robot=twin (time_scale 4, unlocks confirmed). Prints, per
 grasp: eq. 42's success, the target, the MuJoCo tool0 position when the close is commanded and
 MuJoCo's finger gap from then on (mm, every 50 ms of simulated time, 3 s at most).
-Example: python docs/results/scripts/twin_replay.py twin 5 3"""
+SCENARIO and GRASPS ("rotation,row,col;...") in the environment replay others.
+Example: python docs/results/scripts/twin_replay.py twin 5 3
+         SCENARIO=challenging/00 GRASPS="10,173,42;3,90,106" python ... twin 4 2"""
 import json
+import os
 import sys
 
 import numpy as np
@@ -24,7 +27,8 @@ base = ["preset=paper"] + (["robot=twin", "robot.time_scale=4", "robot.confirm_u
 with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
     cfg = compose("eval", overrides=base + over)
 device = build_world(cfg, 0)
-cell = build_workcell(cfg, load_scenario("challenging/02"), 0, world=device)
+cell = build_workcell(cfg, load_scenario(os.environ.get("SCENARIO", "challenging/02")), 0,
+                      world=device)
 cell.connect()
 case = list(cell.testcase)
 twin = backend == "twin"
@@ -60,7 +64,8 @@ def recording_close(force=None):
 
 
 cell.gripper.close = recording_close
-grasps = [Action("grasp", 15, 149, 141, 0.0), Action("grasp", 24, 93, 109, 0.0)]
+grasps = [Action("grasp", *(int(v) for v in g.split(",")), 0.0)
+          for g in os.environ.get("GRASPS", "15,149,141;24,93,109").split(";")]
 for rep in range(repeats):
     start_run(cfg, cell, case, np.random.default_rng([0, run]))
     for k, action in enumerate(grasps):
