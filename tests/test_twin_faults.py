@@ -87,7 +87,12 @@ def episode():
 
 def assert_stopped_in_the_safe_box(cell: TwinCell) -> None:
     deadline = time.monotonic() + 2.0
-    while np.abs(cell.world.data.qvel[:6]).max() > 0.01:
+
+    def speed() -> float:
+        with cell.lock:  # the world is the controller thread's: read it under its lock
+            return float(np.abs(cell.world.data.qvel[:6]).max())
+
+    while speed() > 0.01:
         assert time.monotonic() < deadline, "the arm is still moving"
         time.sleep(0.01)
     with cell.controller.lock:
