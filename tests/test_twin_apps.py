@@ -120,3 +120,21 @@ def test_an_unknown_test_case_on_the_twin_is_one_line(hydra_ctx, tmp_path):
     with pytest.raises(ValueError, match="challenging/99") as info:
         run_eval(cfg, str(tmp_path))
     assert "\n" not in str(info.value)
+
+
+def test_the_contact_stop_has_one_name_on_the_twin_as_on_every_backend(hydra_ctx):
+    """``robot.contact_stop_force`` is the guarded stop on sim, real and twin alike (the twin
+    hands it to its real adapters); the adapters' inner spelling is refused, naming the key."""
+    from pushgrasp.apps.config import eval_config
+
+    for backend in ("sim", "real", "twin"):
+        cfg = eval_config(compose("eval", overrides=[f"robot={backend}",
+                                                     "robot.contact_stop_force=20"]))
+        assert cfg.robot.contact_stop_force == 20.0
+    twin = eval_config(compose("eval", overrides=["robot=twin", "robot.contact_stop_force=20"]))
+    assert twin.robot.real.contact_stop_force == 20.0  # what the real adapters stop at
+    for inner in ("real", "sim"):
+        with pytest.raises(ValueError, match=r"set robot\.contact_stop_force") as info:
+            eval_config(compose("eval", overrides=["robot=twin",
+                                                   f"robot.{inner}.contact_stop_force=20"]))
+        assert f"robot.{inner}.contact_stop_force" in str(info.value)

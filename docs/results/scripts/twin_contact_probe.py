@@ -1,7 +1,7 @@
 """twin_contact_probe.py [overrides]: the contact force of a guarded descent on the twin.
 
 challenging/00, run 4's start (seed [0, 4], preset=paper primitives=real, robot=twin at
-time_scale 4, the 150 N force limit, robot.real.contact_stop_force=20): the grasps (rotation
+time_scale 4, the 150 N force limit, robot.contact_stop_force=20): the grasps (rotation
 10, pixel 173, 42), then (3, 90, 106), whose descent lands a finger on a block, twice. Prints
 each grasp's outcome, the peak of the net contact force on the RG2 (MuJoCo's, per 2 ms tick, the
 force the twin's force limit reads) and the force over the 14 ticks from the first above 20 N.
@@ -21,7 +21,7 @@ over = sys.argv[1:]
 with initialize_config_module(CONFIG_MODULE, version_base="1.3"):
     cfg = compose("eval", overrides=["preset=paper", "primitives=real", "robot=twin",
                                      "robot.time_scale=4", "robot.confirm_unlock=true",
-                                     "robot.real.contact_stop_force=20"] + over)
+                                     "robot.contact_stop_force=20"] + over)
 twin = build_world(cfg, 0)
 cell = build_workcell(cfg, load_scenario("challenging/00"), 0, world=twin)
 cell.connect()

@@ -13,6 +13,7 @@ rtde_port: 0              # 0: OS-chosen loopback ports
 script_port: 0
 dashboard_port: 0
 confirm_unlock: false     # true: unlock protective stops without asking (only on the twin)
+contact_stop_force: 0.0   # N: guarded descents stop above it (0: off); the key of every backend
 realtime_priority: 20     # SCHED_FIFO priority of the controller's loop where allowed (0: off)
 switch_interval: 0.0005   # s: Python's thread switch interval at most this while a twin is open
 real:

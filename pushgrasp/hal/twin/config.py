@@ -28,6 +28,10 @@ adapters: so its config is the controller's own keys, ``sim`` (the cell: a
   it at the file ``pushgrasp-calibrate robot=twin`` wrote to use the calibrated one. Its
   ``warmup_frames`` 1: the renders need no auto-exposure to settle (a D435's 30 do). Its
   ``timeout_ms`` counts the twin's time, like UR's 5 s.
+- ``contact_stop_force`` 0 N (off): the guarded descents' stop, under the one name it has on
+  every backend (``robot.contact_stop_force``, as on ``robot=sim`` and ``robot=real``); the
+  twin hands it to the adapters (``real.contact_stop_force``), and refuses that spelling and
+  the idle ``sim.contact_stop_force`` with a line naming this one.
 - ``confirm_unlock`` false: the operator's confirmation for unlocking a protective stop is asked
   on the terminal, as on the real robot; true gives it by flag (only the twin accepts that).
 """
@@ -56,6 +60,7 @@ class TwinConfig:
     script_port: int = 0
     dashboard_port: int = 0
     confirm_unlock: bool = False  # true: unlock protective stops without asking (twin only)
+    contact_stop_force: float = 0.0  # N: guarded descents stop above it (0: off); all backends
     realtime_priority: int = 20  # SCHED_FIFO priority of the controller's loop (0: ordinary)
     switch_interval: float = 0.0005  # s: Python's thread switch interval at most this
     sim: SimConfig = field(default_factory=SimConfig)
@@ -90,6 +95,14 @@ def validate(cfg: TwinConfig) -> None:
         port = getattr(cfg, name)
         if not 0 <= port <= 65535:
             raise ValueError(f"robot.{name}={port} is not a TCP port (0: OS-chosen)")
+    for inner in ("real", "sim"):
+        if getattr(cfg, inner).contact_stop_force not in (0.0, cfg.contact_stop_force):
+            raise ValueError(f"robot.{inner}.contact_stop_force is not the twin's key: set "
+                             "robot.contact_stop_force (one name on every backend)")
+    if not (math.isfinite(cfg.contact_stop_force) and cfg.contact_stop_force >= 0):
+        raise ValueError(f"robot.contact_stop_force={cfg.contact_stop_force} must be >= 0 N "
+                         "(0: off)")
+    cfg.real.contact_stop_force = float(cfg.contact_stop_force)  # the adapters' guarded stop
     if cfg.real.dry_run:
         raise ValueError("robot.real.dry_run=true sends nothing, so the twin would never move; "
                          "leave it false on robot=twin")
