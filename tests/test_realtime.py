@@ -82,3 +82,13 @@ def test_the_twin_holds_the_switch_interval_down_while_open():
     finally:
         a.close()
     assert sys.getswitchinterval() == pytest.approx(before)
+    # closed in the order opened, each close gives back its own hold: b's 1 ms stays
+    a = TwinCell(TwinConfig(time_scale=4.0, switch_interval=0.0005), seed=0)
+    b = TwinCell(TwinConfig(time_scale=4.0, switch_interval=0.001), seed=0)
+    try:
+        a.close()
+        assert sys.getswitchinterval() == pytest.approx(0.001)
+    finally:
+        a.close()
+        b.close()
+    assert sys.getswitchinterval() == pytest.approx(before)

@@ -141,7 +141,7 @@ class TwinCell:
     def _release_switch(self) -> None:
         if self._holds_switch:
             self._holds_switch = False
-            _SWITCH.release()
+            _SWITCH.release(self.cfg.switch_interval)
 
     def __enter__(self) -> TwinCell:
         self.connect()
@@ -198,10 +198,10 @@ class _SwitchInterval:
             self._holds.append(float(seconds))
             sys.setswitchinterval(min(self._before, *self._holds))
 
-    def release(self) -> None:
+    def release(self, seconds: float) -> None:
         with self._lock:
-            if self._holds:
-                self._holds.pop()
+            if float(seconds) in self._holds:
+                self._holds.remove(float(seconds))
             sys.setswitchinterval(min(self._before, *self._holds) if self._holds
                                   else self._before)
 
