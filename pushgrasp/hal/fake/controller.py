@@ -66,7 +66,7 @@ from pushgrasp.hal.fake.rtde_server import RTDEServer
 from pushgrasp.hal.fake.script import Program
 from pushgrasp.hal.fake.script_server import ScriptServer
 from pushgrasp.hal.real import rtde
-from pushgrasp.hal.real.realtime import make_realtime
+from pushgrasp.hal.real.realtime import check_priority, make_realtime
 
 log = logging.getLogger(__name__)
 
@@ -102,12 +102,9 @@ class FakeURController(RTDEServer, ScriptServer, ScriptInterpreter, FakeDashboar
         if not (math.isfinite(float(time_scale)) and float(time_scale) > 0):
             raise ValueError(f"time_scale={time_scale}: controller seconds per wall second must "
                              "be positive (1: wall time)")
-        if not 0 <= int(realtime_priority) <= 99:
-            raise ValueError(f"realtime_priority={realtime_priority}: SCHED_FIFO priorities "
-                             "are 1..99 (0: ordinary scheduling)")
         #: SCHED_FIFO priority of the physics loop's thread (0: ordinary), and whether the OS
         #: granted it to the running loop (``hal.real.realtime``).
-        self.realtime_priority = int(realtime_priority)
+        self.realtime_priority = check_priority(realtime_priority, "realtime_priority")
         self.realtime = False
         self.rate = float(rate)
         #: Controller seconds per wall second: 1 is a robot's wall time; 4 runs the clock, the

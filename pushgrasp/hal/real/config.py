@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from pushgrasp.hal.real.realtime import check_priority
 from pushgrasp.hal.subconfig import as_subconfig
 
 GRIPPER_MODES = ("urcap", "tool_io")
@@ -190,8 +191,7 @@ def validate(cfg: RealConfig) -> None:
         need(getattr(cfg, name) > 0, f"{name} must be > 0, got {getattr(cfg, name)}")
     for name in ("rtde_port", "script_port", "dashboard_port"):
         need(1 <= getattr(cfg, name) <= 65535, f"{name}={getattr(cfg, name)} is not a TCP port")
-    need(0 <= cfg.rtde_rt_priority <= 99,
-         f"rtde_rt_priority={cfg.rtde_rt_priority} must be a SCHED_FIFO priority 1..99 (0: off)")
+    check_priority(cfg.rtde_rt_priority, "robot.rtde_rt_priority")
     need(cfg.contact_stop_force >= 0,
          f"contact_stop_force={cfg.contact_stop_force} must be >= 0 N (0: off)")
     need(cfg.protective_stop_wait >= 0, "protective_stop_wait must be >= 0 s (UR: 5)")

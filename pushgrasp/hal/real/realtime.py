@@ -19,13 +19,19 @@ log = logging.getLogger(__name__)
 _warned = threading.Event()
 
 
+def check_priority(priority: int, key: str) -> int:
+    """``priority`` as an int, or ``ValueError`` naming ``key`` unless it is a ``SCHED_FIFO``
+    priority (1..99) or 0 (ordinary scheduling)."""
+    if not 0 <= int(priority) <= 99:
+        raise ValueError(f"{key}={priority} must be a SCHED_FIFO priority 1..99 "
+                         "(0: ordinary scheduling)")
+    return int(priority)
+
+
 def make_realtime(priority: int) -> bool:
     """``SCHED_FIFO`` at ``priority`` for the calling thread; True if granted, False where the
     OS refuses (see module docstring). ``priority`` 0 changes nothing and returns False."""
-    priority = int(priority)
-    if not 0 <= priority <= 99:
-        raise ValueError(f"real-time priority {priority} is outside SCHED_FIFO's 1..99 "
-                         "(0: ordinary scheduling)")
+    priority = check_priority(priority, "real-time priority")
     if priority == 0:
         return False
     setter = getattr(os, "sched_setscheduler", None)

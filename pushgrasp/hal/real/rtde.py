@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pushgrasp.hal.interfaces import HardwareError, HardwareTimeout, NotConnected
-from pushgrasp.hal.real.realtime import make_realtime
+from pushgrasp.hal.real.realtime import check_priority, make_realtime
 
 # one recipe field's value: a scalar (DOUBLE, INT32, UINT8, BOOL, ...) or a VECTOR6D/3D/6INT32 array
 FieldValue = bool | int | float | np.ndarray
@@ -532,10 +532,7 @@ class RTDEClient:
 
     def __init__(self, host: str, port: int = 30004, timeout: float = 1.0,
                  connect_timeout: float = 2.0, history: int = 0, rt_priority: int = 0) -> None:
-        if not 0 <= int(rt_priority) <= 99:
-            raise ValueError(f"rt_priority={rt_priority}: SCHED_FIFO priorities are 1..99 "
-                             "(0: ordinary scheduling)")
-        self.rt_priority = int(rt_priority)
+        self.rt_priority = check_priority(rt_priority, "rt_priority")
         #: Whether the OS granted ``rt_priority`` to the running receiver.
         self.realtime = False
         self.host, self.port = host, int(port)

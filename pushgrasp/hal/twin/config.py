@@ -42,6 +42,7 @@ import math
 from dataclasses import dataclass, field
 
 from pushgrasp.hal.real.config import CameraConfig, RealConfig
+from pushgrasp.hal.real.realtime import check_priority
 from pushgrasp.hal.sim.config import SimConfig
 from pushgrasp.hal.subconfig import as_subconfig
 
@@ -83,9 +84,7 @@ def validate(cfg: TwinConfig) -> None:
                          "or 125 (CB3) Hz")
     if not (math.isfinite(cfg.time_scale) and cfg.time_scale > 0):
         raise ValueError(f"robot.time_scale={cfg.time_scale} must be > 0 (1: wall time)")
-    if not 0 <= cfg.realtime_priority <= 99:
-        raise ValueError(f"robot.realtime_priority={cfg.realtime_priority} must be a "
-                         "SCHED_FIFO priority 1..99 (0: ordinary scheduling)")
+    check_priority(cfg.realtime_priority, "robot.realtime_priority")
     if not (math.isfinite(cfg.switch_interval) and cfg.switch_interval > 0):
         raise ValueError(f"robot.switch_interval={cfg.switch_interval} must be > 0 s "
                          "(Python's default: 0.005)")
