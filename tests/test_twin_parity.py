@@ -13,12 +13,12 @@ import pytest
 
 from pushgrasp.apps.eval import Decision, run_episode
 from pushgrasp.control.config import PrimitiveConfig
+from pushgrasp.hal.fake.interpreter import TOOL_OUTPUT_BIT
 from pushgrasp.hal.real.config import CameraConfig, RealConfig
 from pushgrasp.hal.sim.objects import ObjectSpec
 from pushgrasp.hal.sim.samplers import TestCase
 from pushgrasp.hal.twin.cell import TwinCell
 from pushgrasp.hal.twin.config import TwinConfig
-from pushgrasp.hal.twin.scene import RG2_OUTPUT_BIT
 from pushgrasp.workcell import Action, Workcell
 
 pytestmark = pytest.mark.usefixtures("no_leaked_threads")
@@ -52,11 +52,11 @@ def test_a_grasp_after_a_rebuild_that_followed_a_grasp_on_nothing_closes_the_fin
     missed = grasp_at(wc, (CUBE_XY[0] - 0.1, CUBE_XY[1] + 0.1))  # bare table: closes on nothing
     assert not missed["grasp_success"] and missed["removed"] == 0
     assert cell.gripper.width() < 0.005
-    assert cell.controller.digital_out & RG2_OUTPUT_BIT  # left at the closing level
+    assert cell.controller.digital_out & 1 << TOOL_OUTPUT_BIT  # left at the closing level
     wc.reset()  # the table rebuilt, the fingers open
     with cell.controller.lock:
         assert cell.world.finger_width > 0.1
-    assert not cell.controller.digital_out & RG2_OUTPUT_BIT
+    assert not cell.controller.digital_out & 1 << TOOL_OUTPUT_BIT
     wc.reset()
     held = grasp_at(wc, CUBE_XY)
     assert held["grasp_success"]

@@ -34,6 +34,9 @@ from pushgrasp.hal.fake.state import ControllerState
 from pushgrasp.hal.real.urscript import vector_to_pose
 from pushgrasp.kinematics import dh, ik
 
+# the bit of tool digital output 0 in the controller's digital outputs (RTDE's
+# actual_digital_output_bits: standard 0-7, configurable 8-15, tool 16-17); it drives the RG2
+TOOL_OUTPUT_BIT = 16
 
 class ScriptInterpreter(ControllerState):
     """URScript functions acting on the controller's state (a mixin; see module docstring)."""
@@ -178,7 +181,7 @@ class ScriptInterpreter(ControllerState):
         old = bool(self.digital_out >> bit & 1)
         self.digital_out = self.digital_out | (1 << bit) if value else \
             self.digital_out & ~(1 << bit)
-        if bit == 16 and value != old:  # tool output 0 drives the RG2 (high = close)
+        if bit == TOOL_OUTPUT_BIT and value != old:  # tool output 0 drives the RG2 (high closes)
             self._rg2_command(0.0 if value else self.rg2.max_width)
 
     def _rg2_command(self, width: float, force: float | None = None) -> None:
@@ -188,12 +191,12 @@ class ScriptInterpreter(ControllerState):
     def _do_set_tool_digital_out(self, n, b) -> None:
         if int(n) not in (0, 1):
             raise ScriptError(f"set_tool_digital_out: tool output {n} does not exist (0 or 1)")
-        self._set_digital(16 + int(n), bool(b))
+        self._set_digital(TOOL_OUTPUT_BIT + int(n), bool(b))
 
     def _do_set_digital_out(self, n, b) -> None:
         if not 0 <= int(n) <= 9:
             raise ScriptError(f"set_digital_out: output {n} out of range 0..9")
-        self._set_digital(int(n) if int(n) < 8 else 16 + int(n) - 8, bool(b))
+        self._set_digital(int(n) if int(n) < 8 else TOOL_OUTPUT_BIT + int(n) - 8, bool(b))
 
     def _do_set_configurable_digital_out(self, n, b) -> None:
         if not 0 <= int(n) <= 7:

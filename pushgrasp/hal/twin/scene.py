@@ -23,10 +23,10 @@ from collections.abc import Callable
 from typing import Any
 
 from pushgrasp.hal.fake.controller import FakeURController
+from pushgrasp.hal.fake.interpreter import TOOL_OUTPUT_BIT
 from pushgrasp.hal.twin.plant import MujocoPlant
 
 REBUILDS = ("reset", "place")
-RG2_OUTPUT_BIT = 1 << 16  # tool digital output 0 in the controller's output bits (high closes)
 
 
 class TwinScene:
@@ -77,5 +77,5 @@ class TwinScene:
         self._plant.rg2.reopen_after_rebuild()
         # the RG2 follows tool output 0's level: open fingers need the open level, else the next
         # close writes the level the output already has and the fingers never move
-        self._controller.digital_out &= ~RG2_OUTPUT_BIT
+        self._controller.digital_out &= ~(1 << TOOL_OUTPUT_BIT)
         self._controller.plant_changed()
